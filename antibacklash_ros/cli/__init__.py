@@ -1,0 +1,1 @@
+"""The ``antibacklash`` command line."""

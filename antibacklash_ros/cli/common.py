@@ -1,0 +1,81 @@
+"""Shared command-line pieces: configuration options, errors, progress."""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import TYPE_CHECKING
+
+from antibacklash_ros.config import ConfigError, load_config
+
+if TYPE_CHECKING:
+    import argparse
+
+    from antibacklash_ros.config import Config
+
+
+class CliError(Exception):
+    """An error reported to the user as one line, with exit status 2."""
+
+
+def add_config_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--config`` and ``--set`` to a subcommand."""
+    parser.add_argument('--config', metavar='FILE', help='configuration YAML (plain or ROS 2 parameter file); '
+                        'default: the paper case study')
+    parser.add_argument('--set', dest='overrides', metavar='FIELD=VALUE', action='append', default=[],
+                        help='override a field, e.g. --set stiffness.pinion_pinion.model=constant (repeatable)')
+
+
+def config_from_args(args: argparse.Namespace, extra: dict[str, object] | None = None) -> Config:
+    """Load the configuration named by ``--config`` with ``--set`` and option overrides.
+
+    Args:
+        args: Parsed arguments with ``config`` and ``overrides``.
+        extra: ``{dotted field: value}`` from dedicated options (None values are skipped).
+
+    Raises:
+        ConfigError: For a bad file or value.
+    """
+    overrides = list(args.overrides)
+    for name, value in (extra or {}).items():
+        if value is not None:
+            overrides.append(f'{name}={value!r}' if isinstance(value, str) else f'{name}={value}')
+    return load_config(args.config, overrides)
+
+
+class Progress:
+    """A one-line progress indication on stderr for runs longer than a moment.
+
+    Args:
+        label: What is running.
+        delay: Seconds before anything is shown (short runs stay quiet).
+    """
+
+    def __init__(self, label: str, delay: float = 1.0) -> None:
+        self.label = label
+        self.delay = delay
+        self.start = time.monotonic()
+        self.shown = False
+        self._last = 0.0
+
+    def __call__(self, fraction: float) -> None:
+        """Report the fraction done, 0..1."""
+        now = time.monotonic()
+        elapsed = now - self.start
+        if elapsed < self.delay or (now - self._last < 0.2 and fraction < 1.0):
+            return
+        self._last = now
+        self.shown = True
+        eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else float('nan')
+        sys.stderr.write(f'\r{self.label}: {100 * fraction:5.1f} %  {elapsed:6.1f} s elapsed, '
+                         f'{eta:6.1f} s left ')
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        """End the progress line."""
+        if self.shown:
+            sys.stderr.write('\n')
+            sys.stderr.flush()
+
+
+__all__ = ['CliError', 'ConfigError', 'Progress', 'add_config_options', 'config_from_args']

@@ -1,0 +1,65 @@
+"""``antibacklash``: simulate, plot and analyse the mechanism; replay bags.
+
+Every subcommand reads the same configuration (``--config FILE``, default the
+paper's case study) with dotted overrides (``--set FIELD=VALUE``). Bad input
+ends with a one-line error and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import TYPE_CHECKING
+
+from antibacklash_ros.cli.common import CliError
+from antibacklash_ros.config import ConfigError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+SUBCOMMAND_MODULES = (
+    'antibacklash_ros.cli.simulate',
+    'antibacklash_ros.cli.stiffness',
+    'antibacklash_ros.cli.min_preload',
+    'antibacklash_ros.cli.paper',
+    'antibacklash_ros.cli.bag',
+)
+"""Each module has ``add_parser(subparsers)`` that registers its subcommand and
+sets ``func(args) -> int`` as the parser default."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog='antibacklash',
+        description='Digital twin of a three-pinion, one-rack antibacklash mechanism (SI units).',
+    )
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name == name:
+                continue  # not built yet
+            raise
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, CliError, ValueError, OSError) as err:
+        print(f'antibacklash {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'antibacklash {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

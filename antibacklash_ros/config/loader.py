@@ -1,0 +1,276 @@
+"""Read, override and flatten configurations.
+
+A configuration file is YAML. It is either the plain mapping of sections or a
+ROS 2 parameter file (``<node name or /**>: ros__parameters: {sections}``), so
+that one file serves the command line, the bag replay and ``--params-file``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import yaml
+
+from antibacklash_ros.config.fields import ConfigError, FieldSpec, check_value, spec_of
+from antibacklash_ros.config.schema import Config, check_consistency
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable, Iterator, Mapping
+
+
+@dataclasses.dataclass(frozen=True)
+class FieldInfo:
+    """One leaf field of the schema.
+
+    Attributes:
+        name: Dotted name, e.g. ``stiffness.pinion_pinion.mean``.
+        spec: What the field accepts.
+        kind: Python type of its values (float, int, bool, str, tuple).
+        default: Default value.
+    """
+
+    name: str
+    spec: FieldSpec
+    kind: type
+    default: Any
+
+
+def _kind(value: Any) -> type:
+    for kind in (bool, int, float, str, tuple):
+        if isinstance(value, kind):
+            return kind
+    raise TypeError(f'unsupported default {value!r}')
+
+
+def iter_fields(obj: Any = None, prefix: str = '') -> Iterator[FieldInfo]:
+    """Yield every leaf field of a configuration, depth first.
+
+    Args:
+        obj: A configuration (section); the defaults when None.
+        prefix: Dotted prefix of ``obj``.
+
+    Yields:
+        One :class:`FieldInfo` per leaf, with the value of ``obj`` as default.
+    """
+    obj = Config() if obj is None else obj
+    for fld in dataclasses.fields(obj):
+        value = getattr(obj, fld.name)
+        name = f'{prefix}{fld.name}'
+        if dataclasses.is_dataclass(value):
+            yield from iter_fields(value, f'{name}.')
+        else:
+            yield FieldInfo(name, spec_of(fld), _kind(value), value)
+
+
+def field_info(name: str) -> FieldInfo:
+    """Return the :class:`FieldInfo` of a dotted name.
+
+    Raises:
+        ConfigError: When there is no such field.
+    """
+    for info in iter_fields():
+        if info.name == name:
+            return info
+    raise ConfigError(f'{name}: no such configuration field')
+
+
+def _build(defaults: Any, data: Mapping[str, Any], prefix: str) -> Any:
+    cls = type(defaults)
+    if not isinstance(data, dict):
+        raise ConfigError(f'{prefix.rstrip(".") or "configuration"}: expected a mapping, got {data!r}')
+    known = {fld.name: fld for fld in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(
+            f'{prefix}{unknown[0]}: unknown field (known: {", ".join(sorted(known))})'
+        )
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        default = getattr(defaults, name)
+        if dataclasses.is_dataclass(default):
+            kwargs[name] = _build(default, value, f'{prefix}{name}.')
+        else:
+            kwargs[name] = check_value(f'{prefix}{name}', value, spec_of(known[name]), _kind(default))
+    return dataclasses.replace(defaults, **kwargs)
+
+
+def _unwrap(data: Any) -> Any:
+    """Strip a ROS 2 parameter-file wrapper ``{node: {ros__parameters: ...}}``."""
+    if isinstance(data, dict) and len(data) == 1:
+        (inner,) = data.values()
+        if isinstance(inner, dict) and set(inner) == {'ros__parameters'}:
+            return inner['ros__parameters']
+    return data
+
+
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
+    """Turn ``{'a.b': 1}`` into ``{'a': {'b': 1}}``, merging with nested keys."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        parts = str(key).split('.')
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f'{key}: {part} is a value, not a section')
+        if isinstance(value, dict):
+            node.setdefault(parts[-1], {}).update(_nest(value))
+        else:
+            node[parts[-1]] = value
+    return out
+
+
+def config_from_mapping(data: Mapping[str, Any] | None) -> Config:
+    """Build and validate a configuration from nested or dotted mappings.
+
+    Args:
+        data: Sections as read from YAML (missing fields take their defaults).
+
+    Returns:
+        The validated configuration.
+
+    Raises:
+        ConfigError: Naming the first bad field, its value and what is allowed.
+    """
+    config = _build(Config(), _nest(_unwrap(data or {})), '')
+    check_consistency(config)
+    return config
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split ``name=value`` and read the value as YAML (``1e-6``, ``true``, ``[0, 0.5]``).
+
+    Raises:
+        ConfigError: When there is no ``=`` or the value is not valid YAML.
+    """
+    name, sep, raw = text.partition('=')
+    if not sep or not name.strip():
+        raise ConfigError(f'--set {text!r}: expected FIELD=VALUE, e.g. stiffness.pinion_pinion.model=constant')
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as err:
+        raise ConfigError(f'--set {text!r}: value is not valid YAML ({err})') from None
+    if value is None:
+        value = raw
+    info = field_info(name.strip())
+    if info.kind is str and not isinstance(value, str):
+        value = raw
+    if info.kind is float and isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    return info.name, value
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a configuration file as a mapping.
+
+    Raises:
+        ConfigError: When the file is missing, unreadable or not a YAML mapping.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as err:
+        raise ConfigError(f'{path}: cannot read configuration ({err.strerror})') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError(f'{path}: not valid YAML ({err})') from None
+    data = _unwrap(data if data is not None else {})
+    if not isinstance(data, dict):
+        raise ConfigError(f'{path}: expected a mapping of sections at the top level')
+    base = path.parent
+    # Relative table files are relative to the configuration file.
+    for kind in ('pinion_pinion', 'rack_pinion'):
+        mesh = _nest(data).get('stiffness', {}).get(kind, {})
+        table = mesh.get('table_file') if isinstance(mesh, dict) else None
+        if isinstance(table, str) and table and not Path(table).is_absolute():
+            data = _nest(data)
+            data['stiffness'][kind]['table_file'] = str(base / table)
+    return data
+
+
+def load_config(path: str | Path | None = None, overrides: Iterable[str] = ()) -> Config:
+    """Load a configuration file and apply ``FIELD=VALUE`` overrides.
+
+    Args:
+        path: YAML file (plain or ROS 2 parameter file); None for the defaults.
+        overrides: Texts like ``stiffness.pinion_pinion.model=constant``.
+
+    Returns:
+        The validated configuration.
+
+    Raises:
+        ConfigError: For a missing file or any bad field.
+    """
+    data = _nest(read_yaml(path)) if path is not None else {}
+    flat = dict(parse_override(text) for text in overrides)
+    return config_from_mapping(_merge(data, _nest(flat)))
+
+
+def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def replace_fields(config: Config, values: Mapping[str, Any]) -> Config:
+    """Return a copy of ``config`` with dotted fields replaced, validated.
+
+    Raises:
+        ConfigError: Naming the first bad field.
+    """
+    return config_from_mapping(_merge(to_mapping(config), _nest(dict(values))))
+
+
+def to_mapping(config: Any) -> dict[str, Any]:
+    """Return a configuration as nested plain mappings (lists for tuples)."""
+    out: dict[str, Any] = {}
+    for fld in dataclasses.fields(config):
+        value = getattr(config, fld.name)
+        if dataclasses.is_dataclass(value):
+            out[fld.name] = to_mapping(value)
+        elif isinstance(value, tuple):
+            out[fld.name] = list(value)
+        else:
+            out[fld.name] = value
+    return out
+
+
+def flatten(config: Config) -> dict[str, Any]:
+    """Return ``{dotted name: value}`` for every leaf (ROS parameter names)."""
+    return {info.name: info.default for info in iter_fields(config)}
+
+
+def dump_ros_parameters(config: Config, node: str = '/**') -> str:
+    """Return the configuration as a commented ROS 2 parameter file (YAML text).
+
+    Each value is followed by a comment with its unit and description.
+    """
+    lines = [f'{node}:', '  ros__parameters:']
+    section: list[str] = []
+    for info in iter_fields(config):
+        parts = info.name.split('.')
+        common = 0
+        while common < min(len(section), len(parts) - 1) and section[common] == parts[common]:
+            common += 1
+        for depth in range(common, len(parts) - 1):
+            lines.append('    ' + '  ' * depth + f'{parts[depth]}:')
+        section = parts[:-1]
+        value = info.default
+        text = yaml.safe_dump(list(value) if isinstance(value, tuple) else value,
+                              default_flow_style=True).strip()
+        text = text.removesuffix('\n...').strip()
+        unit = '' if info.spec.unit in ('', 'bool', 'text') else f'[{info.spec.unit}] '
+        pad = '    ' + '  ' * (len(parts) - 1)
+        lines.append(f'{pad}{parts[-1]}: {text}  # {unit}{info.spec.description}')
+    return '\n'.join(lines) + '\n'
+

@@ -1,0 +1,325 @@
+"""The one configuration schema of the twin: command line, node and bag replay.
+
+Every value is in SI units (REP 103): metres, kilograms, seconds, radians,
+newtons. Defaults are the paper's case study (Table 1 and its text, see
+``shared/MODEL.md``); where the paper is silent the default says so in its
+description.
+
+The same file is read by the command line (``--config``) and passed to the
+node as a ROS 2 parameter file (``--params-file``): the sections below are
+nested under ``/**: ros__parameters:`` and become dotted parameter names such
+as ``stiffness.pinion_pinion.mean``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from antibacklash_ros.config.fields import ConfigError, param
+
+RPM = 2.0 * math.pi / 60.0
+"""One revolution per minute in rad/s."""
+
+
+@dataclass(frozen=True)
+class PinionConfig:
+    """Pinions 1, 2 and 3 (identical, Table 1 of the paper)."""
+
+    teeth: int = param(24, '', 'number of teeth Z', low=6, high=1000)
+    module: float = param(0.002, 'm', 'module m', low=0.0, low_open=True, high=0.1)
+    pressure_angle: float = param(
+        math.radians(14.5), 'rad', 'normal pressure angle (14.5 deg)', low=0.1, high=0.6
+    )
+    face_width: float = param(0.020, 'm', 'face width', low=0.0, low_open=True, high=1.0)
+    mass: float = param(0.222, 'kg', 'mass of one pinion', low=0.0, low_open=True, high=1e3)
+    bore_diameter: float = param(
+        0.0, 'm', 'bore diameter (hollow-disc inertia, gear body stiffness)', low=0.0, high=1.0
+    )
+    inertia: float = param(
+        0.0,
+        'kg*m^2',
+        'polar moment of inertia; 0 derives it as a hollow disc of the pitch diameter',
+        low=0.0,
+        high=1e3,
+    )
+    addendum_coefficient: float = param(1.0, '', 'addendum / module', low=0.5, high=1.5)
+    dedendum_coefficient: float = param(1.25, '', 'dedendum / module', low=0.8, high=2.0)
+    root_fillet_coefficient: float = param(
+        0.38, '', 'root fillet radius / module of the basic rack', low=0.0, high=0.6
+    )
+    profile_shift: float = param(0.0, '', 'profile shift coefficient x', low=-1.0, high=1.0)
+    youngs_modulus: float = param(2.06e11, 'Pa', "Young's modulus (steel assumed)", low=1e9, high=1e12)
+    poisson_ratio: float = param(0.3, '', "Poisson's ratio (steel assumed)", low=0.0, high=0.5)
+
+    @property
+    def pitch_radius(self) -> float:
+        """Pitch radius R = Z m / 2 [m]."""
+        return 0.5 * self.teeth * self.module
+
+
+@dataclass(frozen=True)
+class RackConfig:
+    """The rack (Table 1; its '75 teeth' do not fit its 150 mm length, MODEL.md)."""
+
+    mass: float = param(0.683, 'kg', 'mass of the rack', low=0.0, low_open=True, high=1e4)
+    face_width: float = param(0.020, 'm', 'face width', low=0.0, low_open=True, high=1.0)
+    length: float = param(0.150, 'm', 'length of the toothed rack', low=0.0, low_open=True, high=100.0)
+    height: float = param(0.032, 'm', 'total height of the rack', low=0.0, low_open=True, high=1.0)
+    addendum_coefficient: float = param(1.0, '', 'addendum / module', low=0.5, high=1.5)
+    dedendum_coefficient: float = param(1.25, '', 'dedendum / module', low=0.8, high=2.0)
+    youngs_modulus: float = param(2.06e11, 'Pa', "Young's modulus (steel assumed)", low=1e9, high=1e12)
+    poisson_ratio: float = param(0.3, '', "Poisson's ratio (steel assumed)", low=0.0, high=0.5)
+
+
+STIFFNESS_MODELS = ('constant', 'wave', 'table', 'geometry')
+TABLE_ABSCISSAE = ('fraction', 'roll_angle')
+
+
+@dataclass(frozen=True)
+class MeshStiffnessConfig:
+    """Mesh stiffness of one kind of mesh as a periodic function of roll angle."""
+
+    model: str = param('wave', 'text', 'constant, wave, table or geometry', choices=STIFFNESS_MODELS)
+    mean: float = param(
+        4.48e8, 'N/m', 'mean mesh stiffness (calibrated from Eq. 9 of the paper)', low=0.0,
+        low_open=True, high=1e12,
+    )
+    ratio: float = param(
+        1.6, '', 'wave: double-contact / single-contact stiffness (assumed, Fig. 2 not given)',
+        low=1.0, high=10.0,
+    )
+    contact_ratio: float = param(
+        1.97, '', 'wave: contact ratio (paper: 1.97)', low=1.0, low_open=True, high=2.0, high_open=True,
+    )
+    transition: float = param(
+        0.005, '', 'wave: width of the smoothed contact switch, fraction of a mesh cycle',
+        low=0.0, low_open=True, high=0.25,
+    )
+    table_file: str = param('', 'text', 'table: CSV file, two columns (abscissa, stiffness in N/m)')
+    table_abscissa: str = param(
+        'fraction', 'text', "table: first column is 'fraction' of a mesh cycle or 'roll_angle' in rad",
+        choices=TABLE_ABSCISSAE,
+    )
+    samples: int = param(256, '', 'samples per mesh cycle of the periodic spline', low=8, high=65536)
+
+
+def _rack_pinion_default() -> MeshStiffnessConfig:
+    return MeshStiffnessConfig(mean=5.68e8)
+
+
+@dataclass(frozen=True)
+class StiffnessConfig:
+    """Mesh stiffness of the four meshes 12, 13, 24, 34."""
+
+    pinion_pinion: MeshStiffnessConfig = field(default_factory=MeshStiffnessConfig)
+    rack_pinion: MeshStiffnessConfig = field(default_factory=_rack_pinion_default)
+    phases: tuple[float, float, float, float] = param(
+        (0.0, 0.0, 0.0, 0.0), '', 'phase of meshes 12, 13, 24, 34 as a fraction of a mesh cycle',
+        low=0.0, high=1.0, high_open=True,
+    )
+
+
+@dataclass(frozen=True)
+class DampingConfig:
+    """Viscous mesh damping c = 2 zeta sqrt(k_mean m_eq) (paper's Eq. 3; ratio assumed)."""
+
+    pinion_pinion_ratio: float = param(0.05, '', 'damping ratio zeta of meshes 12, 13', low=0.0, high=2.0)
+    rack_pinion_ratio: float = param(0.05, '', 'damping ratio zeta of meshes 24, 34', low=0.0, high=2.0)
+    when_separated: bool = param(
+        True, 'bool', 'damping acts while a mesh is separated (true as in the paper, Eq. 3)'
+    )
+
+
+@dataclass(frozen=True)
+class BacklashConfig:
+    """Backlash b of the dead zone, Eq. 5 (not given by the paper; assumed)."""
+
+    pinion_pinion: float = param(5e-5, 'm', 'backlash b of meshes 12, 13', low=0.0, high=0.01)
+    rack_pinion: float = param(5e-5, 'm', 'backlash b of meshes 24, 34', low=0.0, high=0.01)
+
+
+PRELOAD_BALANCES = ('force', 'paper')
+
+
+@dataclass(frozen=True)
+class PreloadConfig:
+    """Preload by the adjusting screw: delta12 = delta13 = delta1, delta24 = delta34 = delta2."""
+
+    delta1: float = param(2e-6, 'm', 'preload compression delta1 of meshes 12, 13', low=0.0,
+                          high=1e-3, runtime=True)
+    balance: str = param(
+        'force', 'text',
+        "delta2: 'force' = delta1 k12/k24 (force balance, MODEL.md), 'paper' = delta1 k24/k12 as printed",
+        choices=PRELOAD_BALANCES,
+    )
+
+
+LOAD_MODES = ('constant_speed', 'external')
+
+
+@dataclass(frozen=True)
+class LoadConfig:
+    """Force on the rack: the paper's constant-speed case or an external load."""
+
+    mode: str = param(
+        'constant_speed', 'text',
+        "'constant_speed': F = -T/R (paper); 'external': force - viscous v - coulomb sign(v)",
+        choices=LOAD_MODES, runtime=True,
+    )
+    force: float = param(0.0, 'N', 'external: constant force on the rack', low=-1e6, high=1e6, runtime=True)
+    viscous: float = param(0.0, 'N*s/m', 'external: viscous friction coefficient', low=0.0, high=1e6,
+                           runtime=True)
+    coulomb: float = param(0.0, 'N', 'external: Coulomb friction force', low=0.0, high=1e6, runtime=True)
+    coulomb_velocity: float = param(
+        1e-3, 'm/s', 'external: speed over which Coulomb friction is smoothed (tanh)',
+        low=0.0, low_open=True, high=10.0,
+    )
+
+
+@dataclass(frozen=True)
+class TravelConfig:
+    """Travel limits of the rack. Off in the paper's case (2.5 m/s runs 150 mm out in 60 ms)."""
+
+    limits: bool = param(False, 'bool', 'model end stops at the ends of travel')
+    minimum: float = param(-0.075, 'm', 'lower end of travel of the rack', low=-100.0, high=100.0)
+    maximum: float = param(0.075, 'm', 'upper end of travel of the rack', low=-100.0, high=100.0)
+    stop_stiffness: float = param(1e8, 'N/m', 'stiffness of an end stop', low=0.0, low_open=True,
+                                  high=1e12)
+    stop_damping: float = param(1e4, 'N*s/m', 'damping of an end stop while in contact', low=0.0,
+                                high=1e9)
+
+
+@dataclass(frozen=True)
+class InitialConfig:
+    """Initial state: rigid motion at the preloaded equilibrium."""
+
+    speed: float = param(1000 * RPM, 'rad/s', 'initial speed of pinion 1 (1000 rpm)', low=-1e4, high=1e4)
+    position: float = param(0.0, 'm', 'initial rack position', low=-100.0, high=100.0)
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    """Commands: their initial values and the bounds beyond which they are rejected."""
+
+    torque: float = param(24.0, 'N*m', 'input torque T on pinion 1', low=-1e4, high=1e4, runtime=True)
+    torque_rise_time: float = param(0.0, 's', 'simulate: ramp time of the torque step (0 = step)',
+                                    low=0.0, high=100.0)
+    max_torque: float = param(1000.0, 'N*m', '|torque| commands above this are rejected', low=0.0,
+                              low_open=True, high=1e6, runtime=True)
+    max_preload: float = param(1e-4, 'm', 'preload commands above this are rejected', low=0.0,
+                               low_open=True, high=1e-3, runtime=True)
+    max_rack_force: float = param(1e5, 'N', '|rack force| commands above this are rejected', low=0.0,
+                                  low_open=True, high=1e7, runtime=True)
+
+
+@dataclass(frozen=True)
+class IntegratorConfig:
+    """The fixed-step integrator."""
+
+    time_step: float = param(2e-6, 's', 'fixed time step h (modes near 10-19 kHz)', low=1e-9, high=1e-4)
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Offline runs (command line, bag replay)."""
+
+    duration: float = param(0.05, 's', 'simulated duration', low=0.0, low_open=True, high=3600.0)
+    output_interval: float = param(1e-5, 's', 'interval between output samples (paper: 10 us)',
+                                   low=1e-9, high=10.0)
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """The ROS node: pacing and publishing."""
+
+    publish_rate: float = param(1000.0, 'Hz', 'rate of the output topics and of the timer', low=1.0,
+                                high=10000.0)
+    real_time_factor: float = param(1.0, '', 'simulated seconds per wall second; 0 = as fast as possible',
+                                    low=0.0, high=1e4, runtime=True)
+    publish_clock: bool = param(False, 'bool', 'publish simulated time on /clock')
+    status_period: float = param(1.0, 's', 'period of the one-line status in the log (0 = off)',
+                                 low=0.0, high=3600.0, runtime=True)
+    diagnostics_period: float = param(1.0, 's', 'period of /diagnostics', low=0.01, high=3600.0)
+    max_backlog: float = param(0.05, 's', 'simulated time a tick may catch up; beyond it is an overrun',
+                               low=0.0, low_open=True, high=10.0)
+
+
+@dataclass(frozen=True)
+class TopicsConfig:
+    """Topic names, relative so that namespaces and remapping work."""
+
+    torque: str = param('torque', 'text', 'in: std_msgs/Float64 torque on pinion 1 [N*m]')
+    preload: str = param('preload', 'text', 'in: std_msgs/Float64 preload delta1 [m]')
+    rack_force: str = param('rack_force', 'text', 'in: std_msgs/Float64 external rack force [N]')
+    joint_commands: str = param('joint_commands', 'text', 'in: sensor_msgs/JointState effort commands')
+    joint_states: str = param('joint_states', 'text', 'out: sensor_msgs/JointState of the four joints')
+    dte: str = param('dte', 'text', 'out: std_msgs/Float64 dynamic transmission error [m]')
+    mesh_states: str = param('mesh_states', 'text',
+                             'out: sensor_msgs/JointState of the meshes (x [m], dx/dt [m/s], F [N])')
+    contact: str = param('contact', 'text', 'out: std_msgs/UInt8MultiArray contact state of the meshes')
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration."""
+
+    pinion: PinionConfig = field(default_factory=PinionConfig)
+    rack: RackConfig = field(default_factory=RackConfig)
+    stiffness: StiffnessConfig = field(default_factory=StiffnessConfig)
+    damping: DampingConfig = field(default_factory=DampingConfig)
+    backlash: BacklashConfig = field(default_factory=BacklashConfig)
+    preload: PreloadConfig = field(default_factory=PreloadConfig)
+    load: LoadConfig = field(default_factory=LoadConfig)
+    travel: TravelConfig = field(default_factory=TravelConfig)
+    initial: InitialConfig = field(default_factory=InitialConfig)
+    input: InputConfig = field(default_factory=InputConfig)
+    integrator: IntegratorConfig = field(default_factory=IntegratorConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    node: NodeConfig = field(default_factory=NodeConfig)
+    topics: TopicsConfig = field(default_factory=TopicsConfig)
+
+
+def check_consistency(config: Config) -> None:
+    """Check relations between fields that single-field ranges cannot express.
+
+    Raises:
+        ConfigError: Naming the fields involved.
+    """
+    for name in ('pinion_pinion', 'rack_pinion'):
+        mesh: MeshStiffnessConfig = getattr(config.stiffness, name)
+        zone = min(mesh.contact_ratio - 1.0, 2.0 - mesh.contact_ratio)
+        if mesh.model == 'wave' and mesh.transition >= zone:
+            raise ConfigError(
+                f'stiffness.{name}.transition = {mesh.transition:g}: must be smaller than the '
+                f'shorter contact zone, {zone:g} of a cycle for contact_ratio {mesh.contact_ratio:g}'
+            )
+        if mesh.model == 'table' and not mesh.table_file:
+            raise ConfigError(f"stiffness.{name}.table_file = '': model 'table' needs a CSV file")
+    if config.travel.minimum >= config.travel.maximum:
+        raise ConfigError(
+            f'travel.minimum = {config.travel.minimum:g} must be below travel.maximum = '
+            f'{config.travel.maximum:g}'
+        )
+    if config.travel.limits and not (
+        config.travel.minimum < config.initial.position < config.travel.maximum
+    ):
+        raise ConfigError(
+            f'initial.position = {config.initial.position:g}: outside the travel limits '
+            f'[{config.travel.minimum:g}, {config.travel.maximum:g}] m'
+        )
+    if config.pinion.bore_diameter >= 0.9 * 2.0 * config.pinion.pitch_radius:
+        raise ConfigError(
+            f'pinion.bore_diameter = {config.pinion.bore_diameter:g}: must be well inside the '
+            f'pitch diameter {2 * config.pinion.pitch_radius:g} m'
+        )
+    if abs(config.input.torque) > config.input.max_torque:
+        raise ConfigError(
+            f'input.torque = {config.input.torque:g}: above input.max_torque = '
+            f'{config.input.max_torque:g} N*m'
+        )
+    if config.simulation.output_interval < config.integrator.time_step:
+        raise ConfigError(
+            f'simulation.output_interval = {config.simulation.output_interval:g}: must not be '
+            f'shorter than integrator.time_step = {config.integrator.time_step:g} s'
+        )

@@ -1,0 +1,289 @@
+"""The compiled hot loop: equations of motion and fixed-step RK4 (numba).
+
+State ``y = [theta1, theta2, theta3, x, omega1, omega2, omega3, v]`` in rad,
+m, rad/s, m/s. The equations are those of ``shared/MODEL.md``:
+
+    F_ij = k_ij(roll) f(delta_ij + x_ij) + c_ij dx_ij/dt        (Eq. 3, 5)
+    I1 theta1'' = T + R1 F12 - R1 F13
+    I2 theta2'' = -R2 F12 + R2 F24
+    I3 theta3'' = R3 F13 - R3 F34
+    m  x''      = -F24 + F34 + F_rack
+
+Everything the loop needs is packed by :func:`pack` into a float array (see
+the ``P_*`` indices) and a stiffness-coefficient array, so that the loop runs
+without Python objects. Inputs are held constant over each step (zero-order
+hold), given as arrays per step or of length 1 for a constant.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+if TYPE_CHECKING:
+    from antibacklash_ros.model.mechanism import Mechanism
+
+P_R = 0  # R1, R2, R3 [m]
+P_I = 3  # I1, I2, I3 [kg m^2]
+P_M = 6  # rack mass [kg]
+P_Z = 7  # teeth of pinions 1..3
+P_PHASE = 10  # phases of meshes 12, 13, 24, 34 [cycle]
+P_C = 14  # damping of the meshes [N s/m]
+P_B = 18  # backlash of the meshes [m]
+P_DAMP_SEP = 22  # 1: damping acts while separated
+P_LOAD = 23  # 0 constant speed, 1 external
+P_VISC = 24  # [N s/m]
+P_COUL = 25  # [N]
+P_VC = 26  # [m/s]
+P_TRAVEL = 27  # 1: end stops on
+P_XMIN = 28  # [m]
+P_XMAX = 29  # [m]
+P_KSTOP = 30  # [N/m]
+P_CSTOP = 31  # [N s/m]
+P_DRATIO = 32  # delta2 / delta1
+P_SIZE = 33
+
+RECORD_WIDTH = 12
+"""Columns of a recorded row: y (8) then the mesh forces F12, F13, F24, F34 [N]."""
+
+
+def pack(mech: Mechanism) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pack a mechanism for the compiled loop.
+
+    Returns:
+        ``(params, coefficients, sizes)``: the parameter vector, spline
+        coefficients of shape (4, n_max, 4) and the number of cells per mesh.
+    """
+    p = np.zeros(P_SIZE)
+    p[P_R : P_R + 3] = mech.radii
+    p[P_I : P_I + 3] = mech.inertias
+    p[P_M] = mech.rack_mass
+    p[P_Z : P_Z + 3] = mech.teeth
+    p[P_PHASE : P_PHASE + 4] = mech.phases
+    p[P_C : P_C + 4] = mech.damping
+    p[P_B : P_B + 4] = mech.backlash
+    p[P_DAMP_SEP] = float(mech.damping_when_separated)
+    p[P_LOAD] = float(mech.load_mode)
+    p[P_VISC] = mech.viscous
+    p[P_COUL] = mech.coulomb
+    p[P_VC] = mech.coulomb_velocity
+    p[P_TRAVEL] = float(mech.travel_limits)
+    p[P_XMIN], p[P_XMAX] = mech.travel
+    p[P_KSTOP] = mech.stop_stiffness
+    p[P_CSTOP] = mech.stop_damping
+    p[P_DRATIO] = mech.preload_ratio
+    sizes = np.array([s.size for s in mech.splines], dtype=np.int64)
+    coef = np.zeros((4, int(sizes.max()), 4))
+    for i, spline in enumerate(mech.splines):
+        coef[i, : spline.size] = spline.coefficients
+    return p, coef, sizes
+
+
+@njit(cache=True, error_model='numpy')
+def _stiffness(coef: np.ndarray, sizes: np.ndarray, i: int, u: float) -> float:
+    n = sizes[i]
+    s = (u - math.floor(u)) * n
+    j = int(s)
+    if j >= n:
+        j = n - 1
+    t = s - j
+    return coef[i, j, 0] + t * (coef[i, j, 1] + t * (coef[i, j, 2] + t * coef[i, j, 3]))
+
+
+@njit(cache=True, error_model='numpy')
+def _dead_zone(zeta: float, b: float) -> float:
+    """Eq. 5: zeta in contact, 0 in the backlash, zeta + b on the back flank."""
+    if zeta > 0.0:
+        return zeta
+    if zeta > -b:
+        return 0.0
+    return zeta + b
+
+
+@njit(cache=True, error_model='numpy')
+def _mesh_force(
+    p: np.ndarray, coef: np.ndarray, sizes: np.ndarray, i: int, xi: float, vi: float, u: float,
+    d: float,
+) -> float:
+    """F_ij = k_ij f(delta_ij + x_ij) + c_ij dx_ij/dt, Eq. 3 and 5, for mesh i."""
+    b = p[P_B + i]
+    zeta = d + xi
+    force = _stiffness(coef, sizes, i, u + p[P_PHASE + i]) * _dead_zone(zeta, b)
+    if p[P_DAMP_SEP] > 0.5 or zeta > 0.0 or zeta <= -b:
+        force += p[P_C + i] * vi
+    return force
+
+
+@njit(cache=True, error_model='numpy')
+def _forces(
+    p: np.ndarray, coef: np.ndarray, sizes: np.ndarray, th1: float, th2: float, th3: float,
+    x: float, w1: float, w2: float, w3: float, v: float, delta1: float,
+) -> tuple[float, float, float, float]:
+    r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
+    inv_two_pi = 0.5 / math.pi
+    u1 = p[P_Z] * th1 * inv_two_pi
+    d2 = delta1 * p[P_DRATIO]
+    # Eq. 1: mesh coordinates and their rates.
+    f12 = _mesh_force(p, coef, sizes, 0, -r1 * th1 + r2 * th2, -r1 * w1 + r2 * w2, u1, delta1)
+    f13 = _mesh_force(p, coef, sizes, 1, r1 * th1 - r3 * th3, r1 * w1 - r3 * w3, u1, delta1)
+    f24 = _mesh_force(p, coef, sizes, 2, -r2 * th2 + x, -r2 * w2 + v,
+                      p[P_Z + 1] * th2 * inv_two_pi, d2)
+    f34 = _mesh_force(p, coef, sizes, 3, r3 * th3 - x, r3 * w3 - v,
+                      p[P_Z + 2] * th3 * inv_two_pi, d2)
+    return f12, f13, f24, f34
+
+
+@njit(cache=True, error_model='numpy')
+def mesh_forces(
+    y: np.ndarray, p: np.ndarray, coef: np.ndarray, sizes: np.ndarray, delta1: float, out: np.ndarray
+) -> None:
+    """Write the mesh forces F12, F13, F24, F34 [N] of state ``y`` into ``out``."""
+    f = _forces(p, coef, sizes, y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], delta1)
+    for i in range(4):
+        out[i] = f[i]
+
+
+@njit(cache=True, error_model='numpy')
+def _accelerations(
+    p: np.ndarray, coef: np.ndarray, sizes: np.ndarray, th1: float, th2: float, th3: float,
+    x: float, w1: float, w2: float, w3: float, v: float, torque: float, rack_force: float,
+    delta1: float,
+) -> tuple[float, float, float, float]:
+    """Newton's equations per body (MODEL.md): returns the four accelerations."""
+    f12, f13, f24, f34 = _forces(p, coef, sizes, th1, th2, th3, x, w1, w2, w3, v, delta1)
+    r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
+    if p[P_LOAD] < 0.5:
+        f_rack = -torque / r1  # the paper's constant-speed case
+    else:
+        f_rack = rack_force - p[P_VISC] * v - p[P_COUL] * math.tanh(v / p[P_VC])
+    if p[P_TRAVEL] > 0.5:
+        if x > p[P_XMAX]:
+            f_rack -= p[P_KSTOP] * (x - p[P_XMAX]) + p[P_CSTOP] * v
+        elif x < p[P_XMIN]:
+            f_rack -= p[P_KSTOP] * (x - p[P_XMIN]) + p[P_CSTOP] * v
+    a1 = (torque + r1 * f12 - r1 * f13) / p[P_I]
+    a2 = (-r2 * f12 + r2 * f24) / p[P_I + 1]
+    a3 = (r3 * f13 - r3 * f34) / p[P_I + 2]
+    a4 = (-f24 + f34 + f_rack) / p[P_M]
+    return a1, a2, a3, a4
+
+
+@njit(cache=True, error_model='numpy')
+def derivatives(
+    y: np.ndarray,
+    p: np.ndarray,
+    coef: np.ndarray,
+    sizes: np.ndarray,
+    torque: float,
+    rack_force: float,
+    delta1: float,
+    dy: np.ndarray,
+) -> None:
+    """Write dy/dt of state ``y`` [rad/s, m/s, rad/s^2, m/s^2] into ``dy``."""
+    a = _accelerations(p, coef, sizes, y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7],
+                       torque, rack_force, delta1)
+    for j in range(4):
+        dy[j] = y[4 + j]
+        dy[4 + j] = a[j]
+
+
+@njit(cache=True, error_model='numpy')
+def run(
+    y: np.ndarray,
+    n_steps: int,
+    h: float,
+    torque: np.ndarray,
+    rack_force: np.ndarray,
+    delta1: np.ndarray,
+    p: np.ndarray,
+    coef: np.ndarray,
+    sizes: np.ndarray,
+    record_every: int,
+    first_record: int,
+    out: np.ndarray,
+    min_gap: np.ndarray,
+) -> int:
+    """Advance ``y`` in place by ``n_steps`` classical RK4 steps of ``h`` seconds.
+
+    Args:
+        y: State (8,), updated in place.
+        n_steps: Steps to take.
+        h: Time step [s].
+        torque: T per step [N m] (length n_steps, or 1 for a constant).
+        rack_force: External rack force per step [N] (same convention).
+        delta1: Preload delta1 per step [m] (same convention).
+        p: Parameter vector from :func:`pack`.
+        coef: Stiffness coefficients from :func:`pack`.
+        sizes: Spline cells per mesh from :func:`pack`.
+        record_every: Record a row after every this many steps (0: never).
+        first_record: Steps (1-based, within this call) after which the first row is recorded.
+        out: Rows (n_rows, 12): y then F, written for each record.
+        min_gap: (4,) running minimum of delta_ij + x_ij over the steps [m], updated.
+
+    Returns:
+        Steps taken; fewer than ``n_steps`` only when the state went non-finite
+        (``y`` then holds the last finite state).
+    """
+    half = 0.5 * h
+    sixth = h / 6.0
+    row = 0
+    n_rows = out.shape[0]
+    r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
+    ratio = p[P_DRATIO]
+    q1, q2, q3, q4, w1, w2, w3, w4 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+    g0, g1, g2, g3 = min_gap[0], min_gap[1], min_gap[2], min_gap[3]
+    done = n_steps
+    for step in range(n_steps):
+        tq = torque[step] if torque.shape[0] > 1 else torque[0]
+        fr = rack_force[step] if rack_force.shape[0] > 1 else rack_force[0]
+        d1 = delta1[step] if delta1.shape[0] > 1 else delta1[0]
+        a1, a2, a3, a4 = _accelerations(p, coef, sizes, q1, q2, q3, q4, w1, w2, w3, w4, tq, fr, d1)
+        b1, b2, b3, b4 = _accelerations(
+            p, coef, sizes, q1 + half * w1, q2 + half * w2, q3 + half * w3, q4 + half * w4,
+            w1 + half * a1, w2 + half * a2, w3 + half * a3, w4 + half * a4, tq, fr, d1)
+        v1, v2, v3, v4 = w1 + half * a1, w2 + half * a2, w3 + half * a3, w4 + half * a4
+        c1, c2, c3, c4 = _accelerations(
+            p, coef, sizes, q1 + half * v1, q2 + half * v2, q3 + half * v3, q4 + half * v4,
+            w1 + half * b1, w2 + half * b2, w3 + half * b3, w4 + half * b4, tq, fr, d1)
+        u1, u2, u3, u4 = w1 + half * b1, w2 + half * b2, w3 + half * b3, w4 + half * b4
+        e1, e2, e3, e4 = _accelerations(
+            p, coef, sizes, q1 + h * u1, q2 + h * u2, q3 + h * u3, q4 + h * u4,
+            w1 + h * c1, w2 + h * c2, w3 + h * c3, w4 + h * c4, tq, fr, d1)
+        s1, s2, s3, s4 = w1 + h * c1, w2 + h * c2, w3 + h * c3, w4 + h * c4
+        n1 = q1 + sixth * (w1 + 2.0 * v1 + 2.0 * u1 + s1)
+        n2 = q2 + sixth * (w2 + 2.0 * v2 + 2.0 * u2 + s2)
+        n3 = q3 + sixth * (w3 + 2.0 * v3 + 2.0 * u3 + s3)
+        n4 = q4 + sixth * (w4 + 2.0 * v4 + 2.0 * u4 + s4)
+        m1 = w1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1)
+        m2 = w2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + e2)
+        m3 = w3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + e3)
+        m4 = w4 + sixth * (a4 + 2.0 * b4 + 2.0 * c4 + e4)
+        if not math.isfinite(n1 + n2 + n3 + n4 + m1 + m2 + m3 + m4):
+            done = step
+            break
+        q1, q2, q3, q4, w1, w2, w3, w4 = n1, n2, n3, n4, m1, m2, m3, m4
+        d2 = d1 * ratio
+        g0 = min(g0, d1 - r1 * q1 + r2 * q2)
+        g1 = min(g1, d1 + r1 * q1 - r3 * q3)
+        g2 = min(g2, d2 - r2 * q2 + q4)
+        g3 = min(g3, d2 + r3 * q3 - q4)
+        if record_every > 0 and row < n_rows and step + 1 >= first_record:
+            if (step + 1 - first_record) % record_every == 0:
+                f = _forces(p, coef, sizes, q1, q2, q3, q4, w1, w2, w3, w4, d1)
+                out[row, 0] = q1
+                out[row, 1] = q2
+                out[row, 2] = q3
+                out[row, 3] = q4
+                out[row, 4] = w1
+                out[row, 5] = w2
+                out[row, 6] = w3
+                out[row, 7] = w4
+                for j in range(4):
+                    out[row, 8 + j] = f[j]
+                row += 1
+    y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7] = q1, q2, q3, q4, w1, w2, w3, w4
+    min_gap[0], min_gap[1], min_gap[2], min_gap[3] = g0, g1, g2, g3
+    return done

@@ -1,0 +1,202 @@
+"""The mechanism's physical parameters, derived from a configuration.
+
+Symbols follow the paper and ``shared/MODEL.md``: radii R1, R2, R3 [m],
+inertias I1, I2, I3 [kg m^2], rack mass m [kg], mesh stiffness k_ij(roll) [N/m],
+damping c_ij [N s/m], backlash b_ij [m], preload delta_ij [m]. Meshes are
+ordered 12, 13, 24, 34 everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from antibacklash_ros.model.stiffness import (
+    ConstantStiffness,
+    PeriodicSpline,
+    TableStiffness,
+    WaveStiffness,
+)
+
+if TYPE_CHECKING:
+    from antibacklash_ros.config.schema import Config, MeshStiffnessConfig, PinionConfig
+    from antibacklash_ros.model.stiffness import StiffnessModel
+
+MESHES = ('12', '13', '24', '34')
+"""Mesh names in the order used by every array."""
+
+
+class LoadMode(IntEnum):
+    """How the rack force is computed."""
+
+    CONSTANT_SPEED = 0
+    """F_rack = -T / R1: the rigid body does not accelerate (the paper's case)."""
+    EXTERNAL = 1
+    """F_rack = F - c_v v - F_c tanh(v / v_c): a load and friction."""
+
+
+def disc_inertia(mass: float, outer_radius: float, bore_radius: float) -> float:
+    """Polar moment of inertia of a hollow disc, I = m (r_o^2 + r_i^2) / 2 [kg m^2].
+
+    The pinions' inertias are not given by the paper. A pinion is taken as a disc
+    of its pitch radius (the teeth above the pitch circle roughly fill the gaps
+    below it) with its bore, carrying the mass of Table 1.
+
+    >>> round(disc_inertia(0.222, 0.024, 0.0) * 1e5, 4)
+    6.3936
+    """
+    return 0.5 * mass * (outer_radius**2 + bore_radius**2)
+
+
+def stiffness_model(mesh: MeshStiffnessConfig, pinion: PinionConfig, rack: bool) -> StiffnessModel:
+    """Build the stiffness model that a mesh's configuration names."""
+    if mesh.model == 'constant':
+        return ConstantStiffness(mesh.mean)
+    if mesh.model == 'wave':
+        return WaveStiffness(mesh.mean, mesh.ratio, mesh.contact_ratio, mesh.transition)
+    if mesh.model == 'table':
+        return TableStiffness.from_csv(mesh.table_file, mesh.table_abscissa, pinion.teeth)
+    from antibacklash_ros.model.geometry_adapter import geometry_stiffness
+
+    return geometry_stiffness(pinion, rack)
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """Everything the equations of motion need, in SI units.
+
+    Attributes:
+        radii: R1, R2, R3 [m].
+        inertias: I1, I2, I3 [kg m^2].
+        rack_mass: m [kg].
+        teeth: Teeth of pinions 1, 2, 3.
+        splines: Stiffness of meshes 12, 13, 24, 34 over a mesh cycle.
+        phases: Phase of each mesh's stiffness, fraction of a cycle.
+        mean_stiffness: Mean stiffness of each mesh [N/m].
+        damping: Damping coefficient c of each mesh [N s/m].
+        backlash: Backlash b of each mesh [m].
+        damping_when_separated: Damping acts in the dead zone too (Eq. 3).
+        preload_ratio: delta2 / delta1.
+        load_mode: How the rack force is computed.
+        viscous: External load: viscous friction [N s/m].
+        coulomb: External load: Coulomb friction [N].
+        coulomb_velocity: External load: smoothing speed of Coulomb friction [m/s].
+        travel_limits: End stops are modelled.
+        travel: Lower and upper end of travel [m].
+        stop_stiffness: End-stop stiffness [N/m].
+        stop_damping: End-stop damping [N s/m].
+    """
+
+    radii: tuple[float, float, float]
+    inertias: tuple[float, float, float]
+    rack_mass: float
+    teeth: tuple[int, int, int]
+    splines: tuple[PeriodicSpline, PeriodicSpline, PeriodicSpline, PeriodicSpline]
+    phases: tuple[float, float, float, float]
+    mean_stiffness: tuple[float, float, float, float]
+    damping: tuple[float, float, float, float]
+    backlash: tuple[float, float, float, float]
+    damping_when_separated: bool
+    preload_ratio: float
+    load_mode: LoadMode
+    viscous: float
+    coulomb: float
+    coulomb_velocity: float
+    travel_limits: bool
+    travel: tuple[float, float]
+    stop_stiffness: float
+    stop_damping: float
+
+    @classmethod
+    def from_config(cls, config: Config) -> Mechanism:
+        """Derive the mechanism from a validated configuration.
+
+        Damping: ``c = 2 zeta sqrt(k_mean m_eq)`` with the equivalent mass of the
+        mesh along its line of action, ``m_eq = 1 / (R_i^2/I_i + R_j^2/I_j)`` for
+        two pinions and ``1 / (R^2/I + 1/m)`` for a pinion and the rack.
+        Preload: ``delta2 = delta1 k12 / k24`` (force balance, MODEL.md) or the
+        paper's printed ``delta1 k24 / k12``.
+        """
+        pin = config.pinion
+        radius = pin.pitch_radius
+        inertia = pin.inertia or disc_inertia(pin.mass, radius, 0.5 * pin.bore_diameter)
+        kinds = (config.stiffness.pinion_pinion, config.stiffness.rack_pinion)
+        models = [stiffness_model(kinds[i], pin, rack=bool(i)) for i in (0, 1)]
+        samples = [kinds[i].samples for i in (0, 1)]
+        for i, mesh in enumerate(kinds):
+            if mesh.model == 'wave':
+                samples[i] = max(samples[i], math.ceil(8.0 / mesh.transition))
+        pp, rp = (PeriodicSpline.from_samples(models[i].sample(samples[i])) for i in (0, 1))
+        k_pp, k_rp = pp.mean, rp.mean
+        m_pp = 1.0 / (2.0 * radius**2 / inertia)
+        m_rp = 1.0 / (radius**2 / inertia + 1.0 / config.rack.mass)
+        c_pp = 2.0 * config.damping.pinion_pinion_ratio * math.sqrt(k_pp * m_pp)
+        c_rp = 2.0 * config.damping.rack_pinion_ratio * math.sqrt(k_rp * m_rp)
+        ratio = k_pp / k_rp if config.preload.balance == 'force' else k_rp / k_pp
+        load = config.load
+        travel = config.travel
+        return cls(
+            radii=(radius, radius, radius),
+            inertias=(inertia, inertia, inertia),
+            rack_mass=config.rack.mass,
+            teeth=(pin.teeth, pin.teeth, pin.teeth),
+            splines=(pp, pp, rp, rp),
+            phases=config.stiffness.phases,
+            mean_stiffness=(k_pp, k_pp, k_rp, k_rp),
+            damping=(c_pp, c_pp, c_rp, c_rp),
+            backlash=(config.backlash.pinion_pinion,) * 2 + (config.backlash.rack_pinion,) * 2,
+            damping_when_separated=config.damping.when_separated,
+            preload_ratio=ratio,
+            load_mode=LoadMode.CONSTANT_SPEED if load.mode == 'constant_speed' else LoadMode.EXTERNAL,
+            viscous=load.viscous,
+            coulomb=load.coulomb,
+            coulomb_velocity=load.coulomb_velocity,
+            travel_limits=travel.limits,
+            travel=(travel.minimum, travel.maximum),
+            stop_stiffness=travel.stop_stiffness,
+            stop_damping=travel.stop_damping,
+        )
+
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """M = diag(I1, I2, I3, m)."""
+        return np.diag([*self.inertias, self.rack_mass])
+
+    @property
+    def projection(self) -> np.ndarray:
+        """P of Eq. 2: mesh coordinates {x12, x13, x24, x34} = P {theta1, theta2, theta3, x}."""
+        r1, r2, r3 = self.radii
+        return np.array(
+            [
+                [-r1, r2, 0.0, 0.0],  # Eq. 1a
+                [r1, 0.0, -r3, 0.0],  # Eq. 1b
+                [0.0, -r2, 0.0, 1.0],  # Eq. 1c
+                [0.0, 0.0, r3, -1.0],  # Eq. 1d
+            ]
+        )
+
+    def preloads(self, delta1: float) -> np.ndarray:
+        """delta_12, delta_13, delta_24, delta_34 for a preload delta1 [m]."""
+        delta2 = delta1 * self.preload_ratio
+        return np.array([delta1, delta1, delta2, delta2])
+
+    def stiffness_at(self, roll: np.ndarray) -> np.ndarray:
+        """Stiffness of each mesh [N/m] at pinion roll angles.
+
+        Args:
+            roll: Array (..., 3) of theta1, theta2, theta3 [rad].
+
+        Returns:
+            Array (..., 4): k12, k13 (roll of pinion 1), k24 (pinion 2), k34 (pinion 3).
+        """
+        roll = np.asarray(roll, dtype=float)
+        which = (0, 0, 1, 2)
+        out = [
+            self.splines[i](self.teeth[which[i]] * roll[..., which[i]] / (2 * math.pi) + self.phases[i])
+            for i in range(4)
+        ]
+        return np.stack(out, axis=-1)

@@ -1,0 +1,321 @@
+"""Stepping the model: a stateful simulator advanced in chunks of any size.
+
+Time is kept as a whole number of fixed steps, so advancing 1 s in one call or
+in a thousand calls of 1 ms takes the same steps with the same inputs and gives
+bit-identical results. This is what the node does tick by tick and what the
+bag replay does between recorded commands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from antibacklash_ros.model import kernel
+from antibacklash_ros.model.mechanism import Mechanism
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from antibacklash_ros.config.schema import Config
+
+STATE_SIZE = 8
+"""y = [theta1, theta2, theta3, x, omega1, omega2, omega3, v] in rad, m, rad/s, m/s."""
+
+_STEP_TOLERANCE = 1e-6
+"""Fraction of a step by which a requested time may fall short and still count."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Recorded samples of a run.
+
+    Attributes:
+        time: Simulated time [s], shape (n,).
+        state: y at each sample, shape (n, 8) [rad, m, rad/s, m/s].
+        mesh: Mesh coordinates x12, x13, x24, x34 (Eq. 1) [m], shape (n, 4).
+        mesh_rate: Their rates [m/s], shape (n, 4).
+        force: Mesh forces F12, F13, F24, F34 [N], shape (n, 4).
+        te: Total transmission error x - R1 theta1 (Eq. 6) [m], shape (n,).
+    """
+
+    time: np.ndarray
+    state: np.ndarray
+    mesh: np.ndarray
+    mesh_rate: np.ndarray
+    force: np.ndarray
+    te: np.ndarray
+
+    CSV_COLUMNS = ('t', 'theta1', 'theta2', 'theta3', 'x', 'x12', 'x13', 'x24', 'x34', 'te')
+    """Columns written by :meth:`csv_rows` (SI units: s, rad, m)."""
+
+    def __len__(self) -> int:
+        """Number of samples."""
+        return int(self.time.size)
+
+    def csv_rows(self) -> np.ndarray:
+        """Return the rows of :attr:`CSV_COLUMNS`."""
+        return np.column_stack([self.time, self.state[:, :4], self.mesh, self.te])
+
+    @staticmethod
+    def concatenate(parts: list[Trajectory]) -> Trajectory:
+        """Join trajectories recorded one after the other."""
+        fields = ('time', 'state', 'mesh', 'mesh_rate', 'force', 'te')
+        return Trajectory(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The simulator's outputs at one instant (all SI).
+
+    Attributes:
+        time: Simulated time [s].
+        state: y [rad, m, rad/s, m/s].
+        mesh: x12, x13, x24, x34 [m].
+        mesh_rate: Their rates [m/s].
+        force: F12, F13, F24, F34 [N].
+        contact: Per mesh: 1 drive-flank contact, 0 in the backlash, -1 back-flank contact.
+        te: Dynamic transmission error x - R1 theta1 [m].
+        torque: Input torque T [N m].
+        delta1: Preload delta1 [m].
+        rack_force: External rack force command [N].
+        applied_rack_force: Force the load applies to the rack [N] (without end stops).
+    """
+
+    time: float
+    state: np.ndarray
+    mesh: np.ndarray
+    mesh_rate: np.ndarray
+    force: np.ndarray
+    contact: np.ndarray
+    te: float
+    torque: float
+    delta1: float
+    rack_force: float
+    applied_rack_force: float
+
+
+class DivergedError(RuntimeError):
+    """The integration produced a non-finite state."""
+
+
+class Simulator:
+    """The 4-DOF model advanced by fixed RK4 steps in the compiled loop.
+
+    Args:
+        mechanism: Physical parameters.
+        time_step: Fixed step h [s].
+        torque: Initial input torque T [N m].
+        delta1: Initial preload delta1 [m].
+        rack_force: Initial external rack force [N].
+        speed: Initial speed of pinion 1 [rad/s]; the others move rigidly with it.
+        position: Initial rack position [m] (mesh deflections start at zero).
+    """
+
+    def __init__(
+        self,
+        mechanism: Mechanism,
+        time_step: float,
+        *,
+        torque: float = 0.0,
+        delta1: float = 0.0,
+        rack_force: float = 0.0,
+        speed: float = 0.0,
+        position: float = 0.0,
+    ) -> None:
+        if not (math.isfinite(time_step) and time_step > 0):
+            raise ValueError(f'time_step = {time_step!r}: must be a positive number of seconds')
+        self.mechanism = mechanism
+        self.time_step = float(time_step)
+        self._params, self._coef, self._sizes = kernel.pack(mechanism)
+        self._initial = (torque, delta1, rack_force, speed, position)
+        self._scratch = np.empty((0, kernel.RECORD_WIDTH))
+        self.reset()
+
+    @classmethod
+    def from_config(cls, config: Config) -> Simulator:
+        """Build a simulator in the initial state a configuration describes."""
+        return cls(
+            Mechanism.from_config(config),
+            config.integrator.time_step,
+            torque=config.input.torque,
+            delta1=config.preload.delta1,
+            rack_force=config.load.force,
+            speed=config.initial.speed,
+            position=config.initial.position,
+        )
+
+    def reset(self) -> None:
+        """Return to the initial state and the initial commands."""
+        torque, delta1, rack_force, speed, position = self._initial
+        r = self.mechanism.radii
+        self.y = np.array(
+            [position / r[0], position / r[1], position / r[2], position,
+             speed, speed * r[0] / r[1], speed * r[0] / r[2], speed * r[0]]
+        )
+        self.steps = 0
+        self._target = 0.0
+        self.torque = float(torque)
+        self.delta1 = float(delta1)
+        self.rack_force = float(rack_force)
+        self.diverged = False
+        self.reset_min_gap()
+
+    def reset_min_gap(self) -> None:
+        """Restart the running minimum of delta_ij + x_ij."""
+        self.min_gap = np.full(4, np.inf)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.steps * self.time_step
+
+    def _steps_until(self, duration: float) -> int:
+        if not (math.isfinite(duration) and duration >= 0):
+            raise ValueError(f'duration = {duration!r}: must be a non-negative number of seconds')
+        self._target += duration
+        total = math.floor(self._target / self.time_step + _STEP_TOLERANCE)
+        return max(0, total - self.steps)
+
+    def advance(
+        self,
+        duration: float,
+        record_every: int = 0,
+        torque: np.ndarray | None = None,
+    ) -> Trajectory:
+        """Advance by ``duration`` with the current commands.
+
+        Args:
+            duration: Simulated time to advance [s]; fractions of a step carry over.
+            record_every: Record the state at every global step index that is a
+                multiple of this (0: record nothing).
+            torque: Optional T per step [N m] (length = steps taken), overriding
+                the current torque; for profiles.
+
+        Returns:
+            The recorded samples (empty when ``record_every`` is 0).
+
+        Raises:
+            DivergedError: When the state goes non-finite (the simulator then
+                holds the last finite state and refuses to go on until reset).
+        """
+        n = self._steps_until(duration)
+        return self._run(n, record_every, torque)
+
+    def advance_steps(self, n_steps: int, record_every: int = 0,
+                      torque: np.ndarray | None = None) -> Trajectory:
+        """Advance by a whole number of steps (see :meth:`advance`)."""
+        self._target = (self.steps + n_steps) * self.time_step
+        return self._run(n_steps, record_every, torque)
+
+    def _run(self, n: int, record_every: int, torque: np.ndarray | None) -> Trajectory:
+        if self.diverged:
+            raise DivergedError('the simulation diverged; reset it')
+        if record_every > 0:
+            first = record_every - self.steps % record_every
+            rows = 0 if n < first else 1 + (n - first) // record_every
+        else:
+            first, rows = 0, 0
+        out = np.empty((rows, kernel.RECORD_WIDTH)) if rows else self._scratch
+        t_in = np.array([self.torque]) if torque is None else np.ascontiguousarray(torque, float)
+        if t_in.size not in (1, n) and n > 0:
+            raise ValueError(f'torque profile has {t_in.size} values for {n} steps')
+        done = kernel.run(
+            self.y, n, self.time_step, t_in, np.array([self.rack_force]), np.array([self.delta1]),
+            self._params, self._coef, self._sizes, record_every, first, out, self.min_gap,
+        )
+        self.steps += done
+        if done < n:
+            self.diverged = True
+            raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
+        first_index = self.steps - done + first
+        times = (first_index + record_every * np.arange(rows)) * self.time_step
+        return self._trajectory(times, out)
+
+    def _trajectory(self, times: np.ndarray, rows: np.ndarray) -> Trajectory:
+        proj = self.mechanism.projection
+        state = rows[:, :8]
+        mesh = state[:, :4] @ proj.T
+        rate = state[:, 4:] @ proj.T
+        te = state[:, 3] - self.mechanism.radii[0] * state[:, 0]
+        return Trajectory(times, state, mesh, rate, rows[:, 8:12], te)
+
+    def snapshot(self) -> Snapshot:
+        """Return the outputs at the current instant."""
+        forces = np.empty(4)
+        kernel.mesh_forces(self.y, self._params, self._coef, self._sizes, self.delta1, forces)
+        proj = self.mechanism.projection
+        mesh = proj @ self.y[:4]
+        gap = self.mechanism.preloads(self.delta1) + mesh
+        b = np.array(self.mechanism.backlash)
+        contact = np.where(gap > 0, 1, np.where(gap <= -b, -1, 0)).astype(np.int8)
+        return Snapshot(
+            time=self.time,
+            state=self.y.copy(),
+            mesh=mesh,
+            mesh_rate=proj @ self.y[4:],
+            force=forces,
+            contact=contact,
+            te=float(self.y[3] - self.mechanism.radii[0] * self.y[0]),
+            torque=self.torque,
+            delta1=self.delta1,
+            rack_force=self.rack_force,
+            applied_rack_force=self.applied_rack_force(),
+        )
+
+    def applied_rack_force(self) -> float:
+        """Force the load applies to the rack now [N] (end stops not included)."""
+        mech = self.mechanism
+        if mech.load_mode == 0:
+            return -self.torque / mech.radii[0]
+        v = self.y[7]
+        return self.rack_force - mech.viscous * v - mech.coulomb * math.tanh(v / mech.coulomb_velocity)
+
+    def run(
+        self,
+        duration: float,
+        record_interval: float,
+        torque_profile: Callable[[np.ndarray], np.ndarray] | None = None,
+        chunk_rows: int = 20000,
+        progress: Callable[[float], None] | None = None,
+    ) -> Trajectory:
+        """Run for ``duration`` and record every ``record_interval``.
+
+        Args:
+            duration: Simulated time [s].
+            record_interval: Output interval [s]; rounded to a whole number of steps.
+            torque_profile: T(t) [N m] for an array of step start times [s];
+                the current torque when None.
+            chunk_rows: Rows per compiled call (bounds memory of the inputs).
+            progress: Called with the fraction done after each chunk.
+
+        Returns:
+            The samples, the initial state first.
+        """
+        every = max(1, round(record_interval / self.time_step))
+        total = self._steps_until(duration)
+        self._target -= duration  # advance_steps below moves the target
+        parts = [self._trajectory(np.array([self.time]), self._initial_row())]
+        done = 0
+        while done < total:
+            n = min(total - done, chunk_rows * every)
+            profile = None
+            if torque_profile is not None:
+                t = (self.steps + np.arange(n)) * self.time_step
+                profile = np.asarray(torque_profile(t), dtype=float)
+            parts.append(self.advance_steps(n, every, profile))
+            done += n
+            if progress is not None:
+                progress(done / total)
+        return Trajectory.concatenate(parts)
+
+    def _initial_row(self) -> np.ndarray:
+        row = np.empty((1, kernel.RECORD_WIDTH))
+        row[0, :8] = self.y
+        forces = np.empty(4)
+        kernel.mesh_forces(self.y, self._params, self._coef, self._sizes, self.delta1, forces)
+        row[0, 8:] = forces
+        return row
