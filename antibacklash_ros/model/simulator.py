@@ -148,6 +148,11 @@ class Simulator:
             position=config.initial.position,
         )
 
+    def set_mechanism(self, mechanism: Mechanism) -> None:
+        """Change the physical parameters (e.g. the load) and keep the current state."""
+        self.mechanism = mechanism
+        self._params, self._coef, self._sizes = kernel.pack(mechanism)
+
     def reset(self) -> None:
         """Return to the initial state and the initial commands."""
         torque, delta1, rack_force, speed, position = self._initial
