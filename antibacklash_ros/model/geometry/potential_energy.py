@@ -235,7 +235,7 @@ def gear_tooth_compliance(gear: SpurGear, path_position: ArrayLike) -> ToothComp
     tol = 1e-9 * g.tip_radius
     bad = (s < s_root - tol) | (s > s_tip + tol)
     if np.any(bad):
-        raise ValueError(f'path_position = {s[bad][0]!r} is outside the allowed range '
+        raise ValueError(f'path_position = {float(s[bad][0])!r} is outside the allowed range '
                          f'[{s_root:g}, {s_tip:g}] m (the involute of the tooth)')
     s = np.clip(s, s_root, s_tip)
     e_mod = gear.youngs_modulus

@@ -115,7 +115,7 @@ def rack_tooth_compliance(rack: Rack, contact_height: ArrayLike) -> RackToothCom
     tol = 1e-9 * top
     bad = (y_c < -tol) | (y_c > top + tol)
     if np.any(bad):
-        raise ValueError(f'contact_height = {y_c[bad][0]!r} is outside the allowed range '
+        raise ValueError(f'contact_height = {float(y_c[bad][0])!r} is outside the allowed range '
                          f'[0, {top:g}] m')
     y_c = np.clip(y_c, 0.0, top)
     alpha = rack.pressure_angle

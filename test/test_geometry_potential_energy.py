@@ -1,0 +1,232 @@
+"""Tests of the potential-energy tooth compliances, the rack tooth and the pair stiffness."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from antibacklash_ros.model.geometry import (
+    Rack,
+    SpurGear,
+    fillet_foundation_compliance,
+    gear_mesh_geometry,
+    gear_pair_stiffness,
+    gear_tooth_compliance,
+    hertz_stiffness,
+    iso6336_stiffness,
+    gear_mesh_stiffness,
+    rack_tooth_compliance,
+    tooth_geometry,
+)
+
+DEG = math.pi / 180.0
+
+pytestmark = pytest.mark.filterwarnings(
+    'ignore::antibacklash_ros.model.geometry.involute.GeometryWarning')
+
+
+def test_hertz_closed_form():
+    """k_h = pi E L / (4 (1 - nu^2)) for equal materials (Yang & Sun 1985)."""
+    e, nu, width = 2.06e11, 0.3, 0.02
+    assert hertz_stiffness(width, e, nu) == pytest.approx(math.pi * e * width
+                                                          / (4.0 * (1.0 - nu ** 2)))
+    assert hertz_stiffness(width, e, nu) == pytest.approx(3.556e9, rel=1e-3)
+
+
+def test_hertz_mixed_materials_reduces_to_equal():
+    assert hertz_stiffness(0.01, 2e11, 0.3, 2e11, 0.3) == pytest.approx(
+        hertz_stiffness(0.01, 2e11, 0.3))
+    soft = hertz_stiffness(0.01, 2e11, 0.3, 7e10, 0.33)
+    assert soft < hertz_stiffness(0.01, 2e11, 0.3)
+
+
+def _reference_tooth_integrals(gear, s, n=40001):
+    """Independent Cartesian beam integrals over the tooth (trapezoid rule).
+
+    The involute is built from its polar form (r, phi = alpha_2 - inv(alpha_r)), the load
+    direction from the numerically differentiated profile normal, and the cantilever
+    energies U = int M^2/(2EI) + 1.2 V^2/(2GA) + N^2/(2EA) dx over the centre line.
+    """
+    g = tooth_geometry(gear, warn=False)
+    rb, a2 = g.base_radius, g.base_half_angle
+    e, nu, width = gear.youngs_modulus, gear.poisson_ratio, gear.face_width
+
+    def point(r):
+        ar = np.arccos(rb / r)
+        phi = a2 - (np.tan(ar) - ar)
+        return r * np.sin(phi), r * np.cos(phi)  # half thickness, centre-line coordinate
+
+    r_c = math.hypot(rb, s)
+    h_c, x_c = point(r_c)
+    dr = 1e-9 * r_c
+    hp, xp = point(r_c + dr)
+    hm, xm = point(r_c - dr)
+    tangent = np.array([hp - hm, xp - xm])
+    normal = np.array([tangent[1], -tangent[0]])
+    normal /= np.linalg.norm(normal)
+    if normal[0] > 0:
+        normal = -normal  # force pushes towards the centre line (and the root)
+    cos1, sin1 = -normal[0], -normal[1]  # F_b across, F_a along (compressive)
+    r_low = max(rb, g.root_radius)
+    radii = np.linspace(r_low, r_c, n)
+    h, x = point(radii)
+    if g.root_inside_base:
+        hb = g.base_half_thickness
+        xs = np.linspace(math.sqrt(g.root_radius ** 2 - hb ** 2), rb * math.cos(a2), n)
+        x = np.concatenate([xs, x[1:]])
+        h = np.concatenate([np.full(n, hb), h[1:]])
+    moment = cos1 * (x_c - x) - sin1 * h_c
+    inertia = 2.0 * h ** 3 * width / 3.0
+    area = 2.0 * h * width
+    shear_modulus = e / (2.0 * (1.0 + nu))
+    bending = np.trapezoid(moment ** 2 / (e * inertia), x)
+    shear = np.trapezoid(1.2 * cos1 ** 2 / (shear_modulus * area), x)
+    axial = np.trapezoid(sin1 ** 2 / (e * area), x)
+    return bending, shear, axial, math.atan2(sin1, cos1)
+
+
+@pytest.mark.parametrize(('z', 'alpha_deg', 'x_shift'), [
+    (24, 14.5, 0.0),   # root circle inside base circle: straight part
+    (60, 20.0, 0.0),   # root circle outside base circle
+    (30, 20.0, 0.3),
+])
+@pytest.mark.parametrize('where', [0.15, 0.5, 0.9])
+def test_tooth_integrals_against_cartesian_beam(z, alpha_deg, x_shift, where):
+    gear = SpurGear(z, 0.002, alpha_deg * DEG, 0.02, profile_shift=x_shift)
+    g = tooth_geometry(gear, warn=False)
+    s_low = math.sqrt(max(g.root_radius ** 2 - g.base_radius ** 2, 0.0)) + 1e-5
+    s_tip = math.sqrt(g.tip_radius ** 2 - g.base_radius ** 2)
+    s = s_low + where * (s_tip - s_low)
+    bending, shear, axial, load_angle = _reference_tooth_integrals(gear, s)
+    tooth = gear_tooth_compliance(gear, s)
+    assert tooth.load_angle[0] == pytest.approx(load_angle, abs=1e-6)
+    assert tooth.bending[0] == pytest.approx(bending, rel=2e-4)
+    assert tooth.shear[0] == pytest.approx(shear, rel=2e-4)
+    assert tooth.axial[0] == pytest.approx(axial, rel=2e-3, abs=1e-16)
+
+
+@pytest.mark.parametrize('fraction', [0.1, 0.4, 0.7, 0.95])
+def test_rack_closed_form_against_quadrature(fraction):
+    """The closed forms of rack.py against direct quadrature of the cantilever energies."""
+    rack = Rack(0.002, 14.5 * DEG, 0.02, 0.032)
+    alpha, e, nu, width = rack.pressure_angle, rack.youngs_modulus, rack.poisson_ratio, 0.02
+    y_c = fraction * rack.tooth_height
+    h0 = rack.root_half_thickness
+
+    def half(y):
+        return h0 - y * math.tan(alpha)
+
+    h_c = half(y_c)
+    bend = quad(lambda y: (math.cos(alpha) * (y_c - y) - math.sin(alpha) * h_c) ** 2
+                / (e * 2.0 * half(y) ** 3 * width / 3.0), 0.0, y_c, epsrel=1e-12)[0]
+    g_mod = e / (2.0 * (1.0 + nu))
+    shear = quad(lambda y: 1.2 * math.cos(alpha) ** 2 / (g_mod * 2.0 * half(y) * width),
+                 0.0, y_c, epsrel=1e-12)[0]
+    axial = quad(lambda y: math.sin(alpha) ** 2 / (e * 2.0 * half(y) * width), 0.0, y_c,
+                 epsrel=1e-12)[0]
+    tooth = rack_tooth_compliance(rack, y_c)
+    assert tooth.bending[0] == pytest.approx(bend, rel=1e-8)
+    assert tooth.shear[0] == pytest.approx(shear, rel=1e-8)
+    assert tooth.axial[0] == pytest.approx(axial, rel=1e-8)
+
+
+def test_gear_tooth_tends_to_rack_tooth_for_many_teeth():
+    """A gear of very many teeth has nearly straight flanks: at the pitch point its tooth
+    compliance (without foundation) approaches that of the rack tooth at the datum line."""
+    m, alpha = 0.002, 20.0 * DEG
+    gear = SpurGear(4000, m, alpha, 0.02)
+    g = tooth_geometry(gear, warn=False)
+    s_pitch = g.pitch_radius * math.sin(alpha)
+    tooth = gear_tooth_compliance(gear, s_pitch)
+    rack = Rack(m, alpha, 0.02, 0.03)
+    rack_tooth = rack_tooth_compliance(rack, rack.dedendum_coefficient * m)
+    gear_total = tooth.bending + tooth.shear + tooth.axial
+    assert gear_total[0] == pytest.approx(rack_tooth.total[0], rel=0.01)
+    assert tooth.load_angle[0] == pytest.approx(alpha, abs=1e-3)
+
+
+def test_pair_stiffness_linear_in_face_width_and_youngs_modulus():
+    """Every compliance is proportional to 1/(E L) (plane-stress beam and Hertz terms)."""
+    gear = SpurGear(30, 0.002, 20.0 * DEG, 0.02)
+    mesh = gear_mesh_geometry(gear, gear)
+    s = np.linspace(mesh.path_start, mesh.path_end, 5)
+    base = gear_pair_stiffness(gear, gear, s).stiffness
+    wide = replace(gear, face_width=0.05)
+    assert gear_pair_stiffness(wide, wide, s).stiffness == pytest.approx(2.5 * base, rel=1e-9)
+    stiff = replace(gear, youngs_modulus=3.0 * gear.youngs_modulus)
+    assert gear_pair_stiffness(stiff, stiff, s).stiffness == pytest.approx(3.0 * base,
+                                                                           rel=1e-9)
+
+
+def test_pair_is_series_sum_of_parts():
+    gear_a = SpurGear(24, 0.002, 20.0 * DEG, 0.02)
+    gear_b = SpurGear(40, 0.002, 20.0 * DEG, 0.02, bore_diameter=0.03)
+    mesh = gear_mesh_geometry(gear_a, gear_b)
+    s = np.linspace(mesh.path_start, mesh.path_end, 7)
+    pair = gear_pair_stiffness(gear_a, gear_b, s)
+    expected = 1.0 / (1.0 / pair.hertz + gear_tooth_compliance(gear_a, s).total
+                      + gear_tooth_compliance(gear_b, mesh.line_of_action_length - s).total)
+    assert pair.stiffness == pytest.approx(expected, rel=1e-12)
+    assert np.all(pair.stiffness < pair.hertz)
+
+
+def test_equal_gears_pair_symmetric_about_path_midpoint():
+    """For equal gears the pair stiffness is symmetric about the middle of T1T2."""
+    gear = SpurGear(30, 0.002, 20.0 * DEG, 0.02)
+    mesh = gear_mesh_geometry(gear, gear)
+    mid = 0.5 * mesh.line_of_action_length
+    d = np.array([0.0, 0.001, 0.003])
+    k = gear_pair_stiffness(gear, gear, np.concatenate([mid - d, mid + d])).stiffness
+    assert k[:3] == pytest.approx(k[3:], rel=1e-9)
+
+
+def test_fillet_foundation_formula_terms():
+    """Sainsot et al. (2004) Eq. 2 at alpha_m = 0, u_f = 0: 1/k_f = P*/(E L) with
+    P* = A/theta^2 + B h^2 + C h/theta + D/theta + E h + F from their Table 1 row P*
+    (A = -50.952e-5, B = 185.50e-3, C = 0.0538e-4, D = 53.300e-3, E = 0.2895, F = 0.9236)."""
+    theta, h = 0.08, 2.5
+    p_star = (-50.952e-5 / theta ** 2 + 185.50e-3 * h ** 2 + 0.0538e-4 * h / theta
+              + 53.300e-3 / theta + 0.2895 * h + 0.9236)
+    value = fillet_foundation_compliance(0.0, 0.0, 0.003, theta, h, 2e11, 0.01)
+    assert value == pytest.approx(p_star / (2e11 * 0.01), rel=1e-12)
+
+
+def test_fillet_foundation_grows_with_body_between_tooth_and_bore():
+    """Sainsot et al. (2004): the body deflection is measured against a rigid bore, so a
+    smaller bore (larger h_fi = r_f / r_int) means more compliant foundation."""
+    small_bore = SpurGear(30, 0.002, 20.0 * DEG, 0.02, bore_diameter=0.012)
+    large_bore = replace(small_bore, bore_diameter=0.035)
+    s = 0.005
+    assert gear_tooth_compliance(small_bore, s).foundation[0] > \
+        gear_tooth_compliance(large_bore, s).foundation[0]
+
+
+@pytest.mark.parametrize(('z1', 'z2'), [(20, 40), (30, 60), (19, 48)])
+def test_mean_mesh_stiffness_cross_checks_iso6336(z1, z2):
+    """Cross-check of the mean against ISO 6336-1 c_gamma for standard 20 deg steel gears.
+
+    ISO's c' is an empirical fit (its C_M = 0.8 corrects the theoretical value to
+    measurements), and analytical potential-energy models, ISO and FE are known to differ by
+    tens of percent depending on how the foundation is modelled (a comparison of approaches:
+    Cooley, Liu, Dai & Parker, Mech. Mach. Theory 105 (2016) 540-553). The 30 % tolerance is
+    a judgement of that spread, not a published number.
+    """
+    g1 = SpurGear(z1, 0.003, 20.0 * DEG, 0.025, bore_diameter=0.3 * z1 * 0.003)
+    g2 = SpurGear(z2, 0.003, 20.0 * DEG, 0.025, bore_diameter=0.3 * z2 * 0.003)
+    cycle = gear_mesh_stiffness(g1, g2)
+    iso = iso6336_stiffness(g1, g2)
+    assert cycle.mean == pytest.approx(iso.c_gamma, rel=0.3)
+    assert cycle.pair_stiffness.max() == pytest.approx(iso.c_prime, rel=0.3)
+
+
+def test_path_position_outside_tooth_rejected():
+    gear = SpurGear(30, 0.002, 20.0 * DEG, 0.02)
+    with pytest.raises(ValueError, match='path_position'):
+        gear_tooth_compliance(gear, 0.05)
+    rack = Rack(0.002, 20.0 * DEG, 0.02, 0.03)
+    with pytest.raises(ValueError, match='contact_height'):
+        rack_tooth_compliance(rack, -0.001)
