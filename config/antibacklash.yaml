@@ -97,4 +97,4 @@
       joint_states: joint_states  # out: sensor_msgs/JointState of the four joints
       dte: dte  # out: std_msgs/Float64 dynamic transmission error [m]
       mesh_states: mesh_states  # out: sensor_msgs/JointState of the meshes (x [m], dx/dt [m/s], F [N])
-      contact: contact  # out: std_msgs/UInt8MultiArray contact state of the meshes
+      contact: contact  # out: std_msgs/Int8MultiArray contact of meshes 12, 13, 24, 34 (1 drive, 0 separated, -1 back)

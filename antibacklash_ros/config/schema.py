@@ -257,7 +257,8 @@ class TopicsConfig:
     dte: str = param('dte', 'text', 'out: std_msgs/Float64 dynamic transmission error [m]')
     mesh_states: str = param('mesh_states', 'text',
                              'out: sensor_msgs/JointState of the meshes (x [m], dx/dt [m/s], F [N])')
-    contact: str = param('contact', 'text', 'out: std_msgs/UInt8MultiArray contact state of the meshes')
+    contact: str = param('contact', 'text',
+                         'out: std_msgs/Int8MultiArray contact of meshes 12, 13, 24, 34 (1 drive, 0 separated, -1 back)')
 
 
 @dataclass(frozen=True)
