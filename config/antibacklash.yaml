@@ -78,7 +78,9 @@
       max_preload: 0.0001  # [m] preload commands above this are rejected
       max_rack_force: 100000.0  # [N] |rack force| commands above this are rejected
     integrator:
-      time_step: 2.0e-06  # [s] fixed time step h (modes near 10-19 kHz)
+      method: exponential  # 'exponential': exact steps while all meshes touch, RK4 substeps otherwise; 'rk4': RK4 only
+      time_step: 5.0e-06  # [s] fixed time step h
+      fallback_step: 2.0e-06  # [s] exponential: longest RK4 substep where a mesh is separated
     simulation:
       duration: 0.05  # [s] simulated duration
       output_interval: 1.0e-05  # [s] interval between output samples (paper: 10 us)

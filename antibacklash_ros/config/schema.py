@@ -213,11 +213,22 @@ class InputConfig:
                                   low_open=True, high=1e7, runtime=True)
 
 
+INTEGRATOR_METHODS = ('exponential', 'rk4')
+
+
 @dataclass(frozen=True)
 class IntegratorConfig:
-    """The fixed-step integrator."""
+    """The fixed-step integrator (model/exponential.py, model/kernel.py)."""
 
-    time_step: float = param(2e-6, 's', 'fixed time step h (modes near 10-19 kHz)', low=1e-9, high=1e-4)
+    method: str = param(
+        'exponential', 'text',
+        "'exponential': exact steps while all meshes touch, RK4 substeps otherwise; 'rk4': RK4 only",
+        choices=INTEGRATOR_METHODS,
+    )
+    time_step: float = param(5e-6, 's', 'fixed time step h', low=1e-9, high=1e-4)
+    fallback_step: float = param(
+        2e-6, 's', 'exponential: longest RK4 substep where a mesh is separated', low=1e-9, high=1e-4
+    )
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The compiled hot loop: equations of motion and fixed-step RK4 (numba).
+"""The compiled hot loop: equations of motion, RK4 and exponential steps (numba).
 
 State ``y = [theta1, theta2, theta3, x, omega1, omega2, omega3, v]`` in rad,
 m, rad/s, m/s. The equations are those of ``shared/MODEL.md``:
@@ -44,7 +44,9 @@ P_XMAX = 29  # [m]
 P_KSTOP = 30  # [N/m]
 P_CSTOP = 31  # [N s/m]
 P_DRATIO = 32  # delta2 / delta1
-P_SIZE = 33
+P_W = 33  # rigid-body coordinate weights for theta1..3, x
+P_INVP = 37  # 1 / circular pitch [1/m]
+P_SIZE = 38
 
 RECORD_WIDTH = 12
 """Columns of a recorded row: y (8) then the mesh forces F12, F13, F24, F34 [N]."""
@@ -75,6 +77,8 @@ def pack(mech: Mechanism) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     p[P_KSTOP] = mech.stop_stiffness
     p[P_CSTOP] = mech.stop_damping
     p[P_DRATIO] = mech.preload_ratio
+    p[P_W : P_W + 4] = mech.rigid_weights
+    p[P_INVP] = 1.0 / mech.circular_pitch
     sizes = np.array([s.size for s in mech.splines], dtype=np.int64)
     coef = np.zeros((4, int(sizes.max()), 4))
     for i, spline in enumerate(mech.splines):
@@ -123,16 +127,14 @@ def _forces(
     x: float, w1: float, w2: float, w3: float, v: float, delta1: float,
 ) -> tuple[float, float, float, float]:
     r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
-    inv_two_pi = 0.5 / math.pi
-    u1 = p[P_Z] * th1 * inv_two_pi
+    # Roll of the meshes: the rigid-body coordinate in circular pitches (MODEL notes, mechanism.py).
+    u = (p[P_W] * th1 + p[P_W + 1] * th2 + p[P_W + 2] * th3 + p[P_W + 3] * x) * p[P_INVP]
     d2 = delta1 * p[P_DRATIO]
     # Eq. 1: mesh coordinates and their rates.
-    f12 = _mesh_force(p, coef, sizes, 0, -r1 * th1 + r2 * th2, -r1 * w1 + r2 * w2, u1, delta1)
-    f13 = _mesh_force(p, coef, sizes, 1, r1 * th1 - r3 * th3, r1 * w1 - r3 * w3, u1, delta1)
-    f24 = _mesh_force(p, coef, sizes, 2, -r2 * th2 + x, -r2 * w2 + v,
-                      p[P_Z + 1] * th2 * inv_two_pi, d2)
-    f34 = _mesh_force(p, coef, sizes, 3, r3 * th3 - x, r3 * w3 - v,
-                      p[P_Z + 2] * th3 * inv_two_pi, d2)
+    f12 = _mesh_force(p, coef, sizes, 0, -r1 * th1 + r2 * th2, -r1 * w1 + r2 * w2, u, delta1)
+    f13 = _mesh_force(p, coef, sizes, 1, r1 * th1 - r3 * th3, r1 * w1 - r3 * w3, u, delta1)
+    f24 = _mesh_force(p, coef, sizes, 2, -r2 * th2 + x, -r2 * w2 + v, u, d2)
+    f34 = _mesh_force(p, coef, sizes, 3, r3 * th3 - x, r3 * w3 - v, u, d2)
     return f12, f13, f24, f34
 
 
@@ -191,6 +193,93 @@ def derivatives(
 
 
 @njit(cache=True, error_model='numpy')
+def _rk4(
+    p: np.ndarray, coef: np.ndarray, sizes: np.ndarray, h: float,
+    q1: float, q2: float, q3: float, q4: float, w1: float, w2: float, w3: float, w4: float,
+    tq: float, fr: float, d1: float,
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """One classical RK4 step of ``h`` seconds; returns the new state."""
+    half = 0.5 * h
+    sixth = h / 6.0
+    a1, a2, a3, a4 = _accelerations(p, coef, sizes, q1, q2, q3, q4, w1, w2, w3, w4, tq, fr, d1)
+    v1, v2, v3, v4 = w1 + half * a1, w2 + half * a2, w3 + half * a3, w4 + half * a4
+    b1, b2, b3, b4 = _accelerations(
+        p, coef, sizes, q1 + half * w1, q2 + half * w2, q3 + half * w3, q4 + half * w4,
+        v1, v2, v3, v4, tq, fr, d1)
+    u1, u2, u3, u4 = w1 + half * b1, w2 + half * b2, w3 + half * b3, w4 + half * b4
+    c1, c2, c3, c4 = _accelerations(
+        p, coef, sizes, q1 + half * v1, q2 + half * v2, q3 + half * v3, q4 + half * v4,
+        u1, u2, u3, u4, tq, fr, d1)
+    s1, s2, s3, s4 = w1 + h * c1, w2 + h * c2, w3 + h * c3, w4 + h * c4
+    e1, e2, e3, e4 = _accelerations(
+        p, coef, sizes, q1 + h * u1, q2 + h * u2, q3 + h * u3, q4 + h * u4,
+        s1, s2, s3, s4, tq, fr, d1)
+    return (
+        q1 + sixth * (w1 + 2.0 * v1 + 2.0 * u1 + s1),
+        q2 + sixth * (w2 + 2.0 * v2 + 2.0 * u2 + s2),
+        q3 + sixth * (w3 + 2.0 * v3 + 2.0 * u3 + s3),
+        q4 + sixth * (w4 + 2.0 * v4 + 2.0 * u4 + s4),
+        w1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
+        w2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
+        w3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + e3),
+        w4 + sixth * (a4 + 2.0 * b4 + 2.0 * c4 + e4),
+    )
+
+
+@njit(cache=True, error_model='numpy')
+def _in_linear_regime(p: np.ndarray, y: np.ndarray, d1: float, margin: float) -> bool:
+    """All four meshes in drive-flank contact, no Coulomb friction, clear of the end stops."""
+    r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
+    d2 = d1 * p[P_DRATIO]
+    if d1 - r1 * y[0] + r2 * y[1] <= 0.0 or d1 + r1 * y[0] - r3 * y[2] <= 0.0:
+        return False
+    if d2 - r2 * y[1] + y[3] <= 0.0 or d2 + r3 * y[2] - y[3] <= 0.0:
+        return False
+    if p[P_LOAD] > 0.5 and p[P_COUL] > 0.0:
+        return False
+    if p[P_TRAVEL] > 0.5:
+        if y[3] >= p[P_XMAX] - margin or y[3] <= p[P_XMIN] + margin:
+            return False
+    return True
+
+
+COMPOSITION = (
+    1.0 / (2.0 - 2.0 ** (1.0 / 3.0)),
+    -(2.0 ** (1.0 / 3.0)) / (2.0 - 2.0 ** (1.0 / 3.0)),
+    1.0 / (2.0 - 2.0 ** (1.0 / 3.0)),
+)
+"""Yoshida's triple jump: three symmetric second-order steps of these fractions of h
+make a fourth-order step (H. Yoshida, Phys. Lett. A 150, 1990)."""
+
+
+@njit(cache=True, error_model='numpy')
+def _exponential_substep(
+    phi: np.ndarray, gamma: np.ndarray, table: int, cells: int, dt: float, wq: np.ndarray,
+    inv_pitch: float, y: np.ndarray, tmp: np.ndarray, tq: float, fr: float, d1: float,
+) -> None:
+    """One exponential midpoint step of ``dt`` from ``y`` in place, with table ``table``."""
+    half = 0.5 * dt
+    u = (wq[0] * (y[0] + half * y[4]) + wq[1] * (y[1] + half * y[5])
+         + wq[2] * (y[2] + half * y[6]) + wq[3] * (y[3] + half * y[7])) * inv_pitch
+    s = (u - math.floor(u)) * cells
+    j = int(s)
+    if j >= cells:
+        j = cells - 1
+    a = s - j
+    b = 1.0 - a
+    for r in range(8):
+        acc0 = gamma[table, j, r, 0] * tq + gamma[table, j, r, 1] * fr + gamma[table, j, r, 2] * d1
+        acc1 = (gamma[table, j + 1, r, 0] * tq + gamma[table, j + 1, r, 1] * fr
+                + gamma[table, j + 1, r, 2] * d1)
+        for c in range(8):
+            acc0 += phi[table, j, r, c] * y[c]
+            acc1 += phi[table, j + 1, r, c] * y[c]
+        tmp[r] = b * acc0 + a * acc1
+    for r in range(8):
+        y[r] = tmp[r]
+
+
+@njit(cache=True, error_model='numpy')
 def run(
     y: np.ndarray,
     n_steps: int,
@@ -201,12 +290,19 @@ def run(
     p: np.ndarray,
     coef: np.ndarray,
     sizes: np.ndarray,
+    phi: np.ndarray,
+    gamma: np.ndarray,
+    n_sub: int,
     record_every: int,
     first_record: int,
     out: np.ndarray,
     min_gap: np.ndarray,
 ) -> int:
-    """Advance ``y`` in place by ``n_steps`` classical RK4 steps of ``h`` seconds.
+    """Advance ``y`` in place by ``n_steps`` fixed steps of ``h`` seconds.
+
+    Each step is exponential (when ``phi`` has rows and the state is in the
+    linear regime, see :mod:`antibacklash_ros.model.exponential`) or else
+    ``n_sub`` classical RK4 substeps of ``h / n_sub``.
 
     Args:
         y: State (8,), updated in place.
@@ -218,72 +314,72 @@ def run(
         p: Parameter vector from :func:`pack`.
         coef: Stiffness coefficients from :func:`pack`.
         sizes: Spline cells per mesh from :func:`pack`.
+        phi: Exponential step matrices (2, G + 1, 8, 8) over a mesh cycle for the
+            steps COMPOSITION[0] h and COMPOSITION[1] h, or (2, 0, 8, 8).
+        gamma: Their input matrices (2, G + 1, 8, 3) for (T, F_rack, delta1).
+        n_sub: RK4 substeps per step where the exponential step does not apply.
         record_every: Record a row after every this many steps (0: never).
         first_record: Steps (1-based, within this call) after which the first row is recorded.
         out: Rows (n_rows, 12): y then F, written for each record.
-        min_gap: (4,) running minimum of delta_ij + x_ij over the steps [m], updated.
+        min_gap: (4,) running minimum of delta_ij + x_ij at the step ends [m], updated.
 
     Returns:
         Steps taken; fewer than ``n_steps`` only when the state went non-finite
         (``y`` then holds the last finite state).
     """
-    half = 0.5 * h
-    sixth = h / 6.0
     row = 0
     n_rows = out.shape[0]
     r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
     ratio = p[P_DRATIO]
-    q1, q2, q3, q4, w1, w2, w3, w4 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+    cells = phi.shape[1] - 1
+    wq = p[P_W : P_W + 4]
+    inv_pitch = p[P_INVP]
+    h_sub = h / n_sub
+    new = np.empty(8)
+    tmp = np.empty(8)
     g0, g1, g2, g3 = min_gap[0], min_gap[1], min_gap[2], min_gap[3]
     done = n_steps
     for step in range(n_steps):
         tq = torque[step] if torque.shape[0] > 1 else torque[0]
         fr = rack_force[step] if rack_force.shape[0] > 1 else rack_force[0]
         d1 = delta1[step] if delta1.shape[0] > 1 else delta1[0]
-        a1, a2, a3, a4 = _accelerations(p, coef, sizes, q1, q2, q3, q4, w1, w2, w3, w4, tq, fr, d1)
-        b1, b2, b3, b4 = _accelerations(
-            p, coef, sizes, q1 + half * w1, q2 + half * w2, q3 + half * w3, q4 + half * w4,
-            w1 + half * a1, w2 + half * a2, w3 + half * a3, w4 + half * a4, tq, fr, d1)
-        v1, v2, v3, v4 = w1 + half * a1, w2 + half * a2, w3 + half * a3, w4 + half * a4
-        c1, c2, c3, c4 = _accelerations(
-            p, coef, sizes, q1 + half * v1, q2 + half * v2, q3 + half * v3, q4 + half * v4,
-            w1 + half * b1, w2 + half * b2, w3 + half * b3, w4 + half * b4, tq, fr, d1)
-        u1, u2, u3, u4 = w1 + half * b1, w2 + half * b2, w3 + half * b3, w4 + half * b4
-        e1, e2, e3, e4 = _accelerations(
-            p, coef, sizes, q1 + h * u1, q2 + h * u2, q3 + h * u3, q4 + h * u4,
-            w1 + h * c1, w2 + h * c2, w3 + h * c3, w4 + h * c4, tq, fr, d1)
-        s1, s2, s3, s4 = w1 + h * c1, w2 + h * c2, w3 + h * c3, w4 + h * c4
-        n1 = q1 + sixth * (w1 + 2.0 * v1 + 2.0 * u1 + s1)
-        n2 = q2 + sixth * (w2 + 2.0 * v2 + 2.0 * u2 + s2)
-        n3 = q3 + sixth * (w3 + 2.0 * v3 + 2.0 * u3 + s3)
-        n4 = q4 + sixth * (w4 + 2.0 * v4 + 2.0 * u4 + s4)
-        m1 = w1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1)
-        m2 = w2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + e2)
-        m3 = w3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + e3)
-        m4 = w4 + sixth * (a4 + 2.0 * b4 + 2.0 * c4 + e4)
-        if not math.isfinite(n1 + n2 + n3 + n4 + m1 + m2 + m3 + m4):
+        d2 = d1 * ratio
+        exact = False
+        if cells > 0 and _in_linear_regime(p, y, d1, 2.0 * abs(y[7]) * h + 1e-9):
+            # Fourth-order composition of exponential midpoint steps (exponential.py).
+            for r in range(8):
+                new[r] = y[r]
+            for stage in range(3):
+                _exponential_substep(phi, gamma, 0 if stage != 1 else 1, cells, COMPOSITION[stage] * h,
+                                     wq, inv_pitch, new, tmp, tq, fr, d1)
+            exact = _in_linear_regime(p, new, d1, 0.0)
+        if not exact:
+            q1, q2, q3, q4, w1, w2, w3, w4 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+            for _ in range(n_sub):
+                q1, q2, q3, q4, w1, w2, w3, w4 = _rk4(
+                    p, coef, sizes, h_sub, q1, q2, q3, q4, w1, w2, w3, w4, tq, fr, d1)
+            new[0], new[1], new[2], new[3] = q1, q2, q3, q4
+            new[4], new[5], new[6], new[7] = w1, w2, w3, w4
+        finite = True
+        for r in range(8):
+            if not math.isfinite(new[r]):
+                finite = False
+        if not finite:
             done = step
             break
-        q1, q2, q3, q4, w1, w2, w3, w4 = n1, n2, n3, n4, m1, m2, m3, m4
-        d2 = d1 * ratio
-        g0 = min(g0, d1 - r1 * q1 + r2 * q2)
-        g1 = min(g1, d1 + r1 * q1 - r3 * q3)
-        g2 = min(g2, d2 - r2 * q2 + q4)
-        g3 = min(g3, d2 + r3 * q3 - q4)
+        for r in range(8):
+            y[r] = new[r]
+        g0 = min(g0, d1 - r1 * y[0] + r2 * y[1])
+        g1 = min(g1, d1 + r1 * y[0] - r3 * y[2])
+        g2 = min(g2, d2 - r2 * y[1] + y[3])
+        g3 = min(g3, d2 + r3 * y[2] - y[3])
         if record_every > 0 and row < n_rows and step + 1 >= first_record:
             if (step + 1 - first_record) % record_every == 0:
-                f = _forces(p, coef, sizes, q1, q2, q3, q4, w1, w2, w3, w4, d1)
-                out[row, 0] = q1
-                out[row, 1] = q2
-                out[row, 2] = q3
-                out[row, 3] = q4
-                out[row, 4] = w1
-                out[row, 5] = w2
-                out[row, 6] = w3
-                out[row, 7] = w4
-                for j in range(4):
-                    out[row, 8 + j] = f[j]
+                f = _forces(p, coef, sizes, y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], d1)
+                for r in range(8):
+                    out[row, r] = y[r]
+                for r in range(4):
+                    out[row, 8 + r] = f[r]
                 row += 1
-    y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7] = q1, q2, q3, q4, w1, w2, w3, w4
     min_gap[0], min_gap[1], min_gap[2], min_gap[3] = g0, g1, g2, g3
     return done

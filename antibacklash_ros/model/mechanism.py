@@ -184,19 +184,47 @@ class Mechanism:
         delta2 = delta1 * self.preload_ratio
         return np.array([delta1, delta1, delta2, delta2])
 
-    def stiffness_at(self, roll: np.ndarray) -> np.ndarray:
-        """Stiffness of each mesh [N/m] at pinion roll angles.
+    @property
+    def circular_pitch(self) -> float:
+        """Circular pitch p = 2 pi R1 / Z1 [m]: rack travel of one mesh cycle."""
+        return 2.0 * math.pi * self.radii[0] / self.teeth[0]
+
+    @property
+    def rigid_weights(self) -> np.ndarray:
+        """Weights w with r = w . q, the rigid-body coordinate [m of rack travel].
+
+        r is the mass-weighted mean position of the four bodies, expressed as rack
+        travel: ``r = (sum I_i theta_i / R_i + m x) / (sum I_i / R_i^2 + m)``. It is
+        decoupled from the meshes (P n = 0 for the rigid mode n) and equals
+        ``R1 theta1 = R2 theta2 = R3 theta3 = x`` in rigid motion.
+        """
+        i, r = np.array(self.inertias), np.array(self.radii)
+        w = np.array([*(i / r), self.rack_mass])
+        return w / (np.sum(i / r**2) + self.rack_mass)
+
+    def mesh_fraction(self, q: np.ndarray) -> np.ndarray:
+        """Mesh-cycle fraction u = r / p (unwrapped) at positions q (..., 4)."""
+        return np.asarray(q, dtype=float) @ self.rigid_weights / self.circular_pitch
+
+    def stiffness_at(self, q: np.ndarray) -> np.ndarray:
+        """Stiffness of each mesh [N/m] at positions q.
+
+        All four meshes roll with the rigid-body coordinate r (see
+        :attr:`rigid_weights`), each with its phase: ``k_ij(r / p + phase_ij)``.
+        This departs from a per-pinion roll angle by the mesh deflection over the
+        pitch, about 1e-4 of a cycle (MODEL.md), and keeps the roll of every mesh
+        on one clock, which the exponential integrator relies on.
 
         Args:
-            roll: Array (..., 3) of theta1, theta2, theta3 [rad].
+            q: Array (..., 4) of theta1, theta2, theta3 [rad], x [m]; or (..., 3) of
+                pinion roll angles, taken as rigid motion of pinion 1.
 
         Returns:
-            Array (..., 4): k12, k13 (roll of pinion 1), k24 (pinion 2), k34 (pinion 3).
+            Array (..., 4): k12, k13, k24, k34.
         """
-        roll = np.asarray(roll, dtype=float)
-        which = (0, 0, 1, 2)
-        out = [
-            self.splines[i](self.teeth[which[i]] * roll[..., which[i]] / (2 * math.pi) + self.phases[i])
-            for i in range(4)
-        ]
-        return np.stack(out, axis=-1)
+        q = np.asarray(q, dtype=float)
+        if q.shape[-1] == 3:
+            u = q[..., 0] * self.radii[0] / self.circular_pitch
+        else:
+            u = self.mesh_fraction(q)
+        return np.stack([self.splines[i](u + self.phases[i]) for i in range(4)], axis=-1)

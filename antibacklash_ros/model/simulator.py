@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from antibacklash_ros.model import kernel
+from antibacklash_ros.model.exponential import exponential_tables
 from antibacklash_ros.model.mechanism import Mechanism
 
 if TYPE_CHECKING:
@@ -24,6 +25,10 @@ if TYPE_CHECKING:
 
 STATE_SIZE = 8
 """y = [theta1, theta2, theta3, x, omega1, omega2, omega3, v] in rad, m, rad/s, m/s."""
+
+EXPONENTIAL_CELLS = 8192
+"""Rolls per mesh cycle at which the exponential step is tabulated; linear
+interpolation between them errs by (1 / G)^2 / 8 of the stiffness curvature."""
 
 _STEP_TOLERANCE = 1e-6
 """Fraction of a step by which a requested time may fall short and still count."""
@@ -113,6 +118,9 @@ class Simulator:
         rack_force: Initial external rack force [N].
         speed: Initial speed of pinion 1 [rad/s]; the others move rigidly with it.
         position: Initial rack position [m] (mesh deflections start at zero).
+        method: ``'exponential'`` (exact steps in full contact, RK4 substeps
+            otherwise) or ``'rk4'``.
+        fallback_step: Longest RK4 substep of an exponential step [s].
     """
 
     def __init__(
@@ -125,12 +133,17 @@ class Simulator:
         rack_force: float = 0.0,
         speed: float = 0.0,
         position: float = 0.0,
+        method: str = 'exponential',
+        fallback_step: float = 2e-6,
     ) -> None:
         if not (math.isfinite(time_step) and time_step > 0):
             raise ValueError(f'time_step = {time_step!r}: must be a positive number of seconds')
-        self.mechanism = mechanism
+        if method not in ('exponential', 'rk4'):
+            raise ValueError(f"method = {method!r}: expected 'exponential' or 'rk4'")
         self.time_step = float(time_step)
-        self._params, self._coef, self._sizes = kernel.pack(mechanism)
+        self.method = method
+        self._substeps = max(1, math.ceil(time_step / fallback_step - 1e-9)) if method == 'exponential' else 1
+        self.set_mechanism(mechanism)
         self._initial = (torque, delta1, rack_force, speed, position)
         self._scratch = np.empty((0, kernel.RECORD_WIDTH))
         self.reset()
@@ -146,12 +159,22 @@ class Simulator:
             rack_force=config.load.force,
             speed=config.initial.speed,
             position=config.initial.position,
+            method=config.integrator.method,
+            fallback_step=config.integrator.fallback_step,
         )
 
     def set_mechanism(self, mechanism: Mechanism) -> None:
         """Change the physical parameters (e.g. the load) and keep the current state."""
         self.mechanism = mechanism
         self._params, self._coef, self._sizes = kernel.pack(mechanism)
+        if self.method == 'exponential':
+            cells = max(EXPONENTIAL_CELLS, 4 * int(self._sizes.max()))
+            tables = [exponential_tables(mechanism, f * self.time_step, cells)
+                      for f in kernel.COMPOSITION[:2]]
+            self._phi = np.stack([t[0] for t in tables])
+            self._gamma = np.stack([t[1] for t in tables])
+        else:
+            self._phi, self._gamma = np.zeros((2, 0, 8, 8)), np.zeros((2, 0, 8, 3))
 
     def reset(self) -> None:
         """Return to the initial state and the initial commands."""
@@ -230,7 +253,8 @@ class Simulator:
             raise ValueError(f'torque profile has {t_in.size} values for {n} steps')
         done = kernel.run(
             self.y, n, self.time_step, t_in, np.array([self.rack_force]), np.array([self.delta1]),
-            self._params, self._coef, self._sizes, record_every, first, out, self.min_gap,
+            self._params, self._coef, self._sizes, self._phi, self._gamma, self._substeps,
+            record_every, first, out, self.min_gap,
         )
         self.steps += done
         if done < n:

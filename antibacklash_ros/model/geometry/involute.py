@@ -22,9 +22,12 @@ References:
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
+
+import numpy as np
 
 from antibacklash_ros.model.geometry.validation import check_int, check_range
 
@@ -32,6 +35,11 @@ from antibacklash_ros.model.geometry.validation import check_int, check_range
 STEEL_YOUNGS_MODULUS = 2.06e11
 #: Poisson ratio of steel [-].
 STEEL_POISSON_RATIO = 0.3
+
+
+#: Clipping of the path of contact by less than this many modules is not reported as
+#: interference (a standard rack's tip line and the form circle it cut coincide).
+_CLIP_TOLERANCE = 1e-3
 
 
 class GeometryWarning(UserWarning):
@@ -244,14 +252,18 @@ class ToothGeometry:
         tip_half_thickness: Half chordal tooth thickness at the tip [m].
         root_inside_base: True if r_f < r_b: a straight flank joins the root
             circle to the start of the involute (Chen & Shao 2011; Wan et al. 2014).
-        minimum_teeth_without_undercut: z_min = 2 (h_a* - x) / sin^2(alpha) [-]
-            (Maitra 1994, Eq. 1.36 with profile shift).
-        undercut: True if the gear is cut with undercut (z < z_min).
-        interference_radius: Radius where the straight part of the
-            generating rack's flank stops generating involute,
-            i.e. sqrt(r_b^2 + (r sin(alpha) - h_cut/sin(alpha))^2) with
-            h_cut = (h_f* - rho*(1 - sin alpha) - x) m; it is the lowest point
-            of the generated involute when there is no undercut [m].
+        minimum_teeth_without_undercut: Classical limit
+            z_min = 2 (h_a* - x) / sin^2(alpha) [-] (Maitra 1994, ch. 1).
+        undercut: True if the generating rack undercuts the tooth: the end of
+            its straight flank, h_cut = (h_f* - rho* (1 - sin alpha) - x) m
+            inside the rolling line, reaches past the interference point T
+            (h_cut > r sin^2(alpha)). For rho* = 0.38 this limit is
+            2 h_cut / (m sin^2 alpha) teeth: 17.1 at 20 deg, 30.8 at 14.5 deg.
+        form_radius: Lowest radius of the usable involute [m]: where the
+            generating rack's straight flank stops (no undercut), or where the
+            trochoid cut by its tip fillet crosses the involute (undercut).
+        undercut_depth: Largest depth by which the fillet trochoid cuts into
+            the involute, measured along the circle [m] (0 without undercut).
     """
 
     pitch_radius: float
@@ -265,7 +277,8 @@ class ToothGeometry:
     root_inside_base: bool
     minimum_teeth_without_undercut: float
     undercut: bool
-    interference_radius: float
+    form_radius: float
+    undercut_depth: float
 
 
 def tooth_geometry(gear: SpurGear, *, warn: bool = True) -> ToothGeometry:
@@ -283,6 +296,25 @@ def tooth_geometry(gear: SpurGear, *, warn: bool = True) -> ToothGeometry:
         >>> round(g.base_radius * 1e3, 4), g.undercut
         (22.5526, False)
     """
+    geometry = _tooth_geometry(gear)
+    if warn and geometry.undercut:
+        warnings.warn(
+            f'gear with {gear.teeth} teeth at pressure angle {math.degrees(gear.pressure_angle):.2f}'
+            f' deg and profile shift {gear.profile_shift:g} is undercut by the generating rack '
+            f'(classical limit z_min = 2(h_a*-x)/sin^2(alpha) = '
+            f'{geometry.minimum_teeth_without_undercut:.1f}); the fillet cuts '
+            f'{geometry.undercut_depth * 1e6:.2f} um into the involute below '
+            f'r = {geometry.form_radius * 1e3:.4f} mm (base radius '
+            f'{geometry.base_radius * 1e3:.4f} mm). Contact is limited to the involute above '
+            f'that radius; the tooth beam keeps the base-circle thickness below it.',
+            GeometryWarning,
+            stacklevel=2,
+        )
+    return geometry
+
+
+@functools.lru_cache(maxsize=256)
+def _tooth_geometry(gear: SpurGear) -> ToothGeometry:
     z = gear.teeth
     m = gear.module
     alpha = gear.pressure_angle
@@ -295,15 +327,18 @@ def tooth_geometry(gear: SpurGear, *, warn: bool = True) -> ToothGeometry:
     # tip: polar half angle of the involute at r_a is alpha_2 - inv(alpha_a)
     alpha_a = math.acos(min(1.0, rb / ra))
     tip_half = ra * math.sin(alpha2 - involute(alpha_a))
-    sin2 = math.sin(alpha) ** 2
     ha_eff = gear.addendum_coefficient - x
-    z_min = 2.0 * ha_eff / sin2 if ha_eff > 0 else 0.0
-    undercut = z < z_min
+    z_min = 2.0 * ha_eff / math.sin(alpha) ** 2 if ha_eff > 0 else 0.0
+    # end of the straight flank of the generating rack, on the line of action
     h_cut = (gear.dedendum_coefficient - gear.root_fillet_coefficient * (1.0 - math.sin(alpha))
              - x) * m
     s_lim = r * math.sin(alpha) - h_cut / math.sin(alpha)
-    interference_radius = math.hypot(rb, s_lim)
-    geometry = ToothGeometry(
+    undercut = s_lim < 0.0
+    if undercut:
+        form_radius, depth = _undercut_form_radius(gear, rb, ra, rf, alpha2)
+    else:
+        form_radius, depth = math.hypot(rb, s_lim), 0.0
+    return ToothGeometry(
         pitch_radius=r,
         base_radius=rb,
         tip_radius=ra,
@@ -315,20 +350,62 @@ def tooth_geometry(gear: SpurGear, *, warn: bool = True) -> ToothGeometry:
         root_inside_base=rf < rb,
         minimum_teeth_without_undercut=z_min,
         undercut=undercut,
-        interference_radius=interference_radius,
+        form_radius=max(form_radius, rb, rf),
+        undercut_depth=depth,
     )
-    if warn and undercut:
-        warnings.warn(
-            f'gear with {z} teeth at pressure angle {math.degrees(alpha):.2f} deg and profile '
-            f'shift {x:g} is below the undercut limit z_min = 2(h_a*-x)/sin^2(alpha) = '
-            f'{z_min:.1f}: the generating rack undercuts the tooth root. The stiffness model '
-            f'keeps the full base-circle tooth thickness (it ignores the material removed by '
-            f'undercut, so the root is modelled slightly too stiff) and limits contact to the '
-            f'involute (path of contact clipped at the base-circle tangency point).',
-            GeometryWarning,
-            stacklevel=2,
-        )
-    return geometry
+
+
+def _undercut_form_radius(gear: SpurGear, rb: float, ra: float, rf: float,
+                          alpha2: float, samples: int = 20001) -> tuple[float, float]:
+    """Where the fillet trochoid cut by the generating rack crosses the involute.
+
+    The rack-type cutter (straight flank at alpha, tip fillet of radius
+    rho = rho* m, tip line at the root radius) rolls on the pitch circle. The
+    tip fillet centre C traces a trochoid; the generated fillet is its
+    envelope, the point of the fillet circle on the normal through the
+    instantaneous pitch point I (law of gearing): E = C - rho (I - C)/|I - C|
+    (Litvin & Fuentes 2004, ch. 10, envelope of a family of curves). The
+    highest crossing of E with the involute (polar half angle
+    alpha_2 - inv(alpha_r)) is the start of the usable involute.
+
+    Returns:
+        (form radius [m], largest undercut depth along the circle [m]).
+    """
+    m = gear.module
+    alpha = gear.pressure_angle
+    r = 0.5 * m * gear.teeth
+    rho = gear.root_fillet_coefficient * m
+    half_space = (0.25 * math.pi + gear.profile_shift * math.tan(alpha)) * m
+    # cutter frame: X along the rolling line (tooth centre line at X = 0), Y from the gear axis
+    y_c = rf + rho
+    x_c = half_space + (r - y_c) * math.tan(alpha) + rho / math.cos(alpha)
+    phi_max = 2.0 * math.sqrt(ra ** 2 - rf ** 2) / r + 0.2
+    phi = np.linspace(-phi_max, phi_max, samples)
+    ux, uy = r * phi - x_c, r - y_c
+    norm = np.hypot(ux, uy)
+    ux, uy = -ux / norm, -uy / norm  # from C away from I
+    direction = np.mod(np.arctan2(uy, ux), 2.0 * math.pi)
+    on_arc = (direction >= math.pi + alpha - 1e-12) & (direction <= 1.5 * math.pi + 1e-12)
+    ex = x_c + rho * ux - r * phi
+    ey = y_c + rho * uy
+    cos_p, sin_p = np.cos(phi), np.sin(phi)
+    xg = cos_p * ex + sin_p * ey
+    yg = -sin_p * ex + cos_p * ey
+    radius = np.hypot(xg, yg)
+    keep = on_arc & (radius >= rb) & (radius <= ra)
+    if not np.any(keep):
+        return rb, 0.0
+    radius = radius[keep]
+    polar = np.arctan2(xg[keep], yg[keep])
+    pa = np.arccos(rb / radius)
+    gap = polar - (alpha2 - (np.tan(pa) - pa))  # < 0: the fillet cuts into the involute
+    depth = float(max(0.0, -np.min(gap * radius)))
+    crossings = np.nonzero(np.diff(np.signbit(gap)))[0]
+    if crossings.size == 0:
+        return (float(radius.max()) if depth > 0.0 else rb), depth
+    i = crossings[np.argmax(radius[crossings])]
+    w = gap[i] / (gap[i] - gap[i + 1])
+    return float(radius[i] + w * (radius[i + 1] - radius[i])), depth
 
 
 @dataclass(frozen=True)
@@ -344,15 +421,20 @@ class MeshGeometry:
         working_pressure_angle: Operating pressure angle alpha_w [rad].
         base_pitch: Base pitch p_b [m].
         line_of_action_length: T1-T2 [m] (infinite for a rack).
-        path_start: Start of the usable path of contact (tip of gear b) [m].
-        path_end: End of the usable path of contact (tip of gear a) [m].
+        path_start: Start of the usable path of contact (tip of gear b, or
+            the form circle of gear a if the tip would reach below it) [m].
+        path_end: End of the usable path of contact (tip of gear a, or the
+            form circle of gear b) [m].
         path_start_unlimited: Where the tip of gear b meets the line of action,
             before clipping at T1 [m]; negative means interference.
         path_end_unlimited: Where the tip of gear a meets the line of action,
             before clipping at T2 [m].
         contact_ratio: (path_end - path_start) / p_b [-].
+        contact_ratio_base_circle: Contact ratio with the path clipped only at
+            the base-circle tangency points T1, T2 (ignores undercut) [-].
         contact_ratio_unlimited: Tip-to-tip contact ratio ignoring interference [-].
-        interference: True if a tip reaches past a base-circle tangency point.
+        interference: True if a tip reaches below the usable involute (form
+            circle or base circle) of the mating tooth.
     """
 
     center_distance: float
@@ -364,6 +446,7 @@ class MeshGeometry:
     path_start_unlimited: float
     path_end_unlimited: float
     contact_ratio: float
+    contact_ratio_base_circle: float
     contact_ratio_unlimited: float
     interference: bool
 
@@ -371,10 +454,11 @@ class MeshGeometry:
 def _warn_interference(kind: str, geometry: MeshGeometry) -> None:
     if geometry.interference:
         warnings.warn(
-            f'{kind} mesh: the mating tip reaches past the base-circle tangency point of the '
-            f'line of action (interference); the usable path of contact is clipped there, '
-            f'giving contact ratio {geometry.contact_ratio:.3f} instead of the tip-to-tip '
-            f'{geometry.contact_ratio_unlimited:.3f}.',
+            f'{kind} mesh: a tip reaches below the usable involute of the mating tooth '
+            f'(interference with its base circle or undercut fillet); the path of contact is '
+            f'clipped there, giving contact ratio {geometry.contact_ratio:.3f} (clipped at the '
+            f'base-circle tangency points only: {geometry.contact_ratio_base_circle:.3f}; '
+            f'tip to tip: {geometry.contact_ratio_unlimited:.3f}).',
             GeometryWarning,
             stacklevel=3,
         )
@@ -388,7 +472,9 @@ def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True)
     (ISO 21771, Eq. 61) and a_w = (r_a + r_b) cos(alpha)/cos(alpha_w).
     The tip of gear b enters contact at s = T1T2 - sqrt(r_a,b^2 - r_b,b^2) and
     the tip of gear a leaves it at s = sqrt(r_a,a^2 - r_b,a^2); both are clipped
-    to [0, T1T2] (interference limit). Contact ratio
+    to [0, T1T2] (interference limit) and to the form circles, where the
+    usable involute of each gear starts (``ToothGeometry.form_radius``,
+    above the base circle for undercut gears). Contact ratio
     eps_alpha = (s_end - s_start) / p_b (ISO 21771, Eq. 196).
 
     Args:
@@ -414,8 +500,11 @@ def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True)
     t1t2 = a_w * math.sin(alpha_w)
     start_unl = t1t2 - math.sqrt(gb.tip_radius ** 2 - gb.base_radius ** 2)
     end_unl = math.sqrt(ga.tip_radius ** 2 - ga.base_radius ** 2)
-    start = max(start_unl, 0.0)
-    end = min(end_unl, t1t2)
+    s_form_a = math.sqrt(max(ga.form_radius ** 2 - ga.base_radius ** 2, 0.0))
+    s_form_b = math.sqrt(max(gb.form_radius ** 2 - gb.base_radius ** 2, 0.0))
+    tol = _CLIP_TOLERANCE * gear_a.module
+    start = max(start_unl, 0.0 if start_unl > s_form_a - tol else s_form_a)
+    end = min(end_unl, t1t2 if end_unl < t1t2 - s_form_b + tol else t1t2 - s_form_b)
     pb = ga.base_pitch
     geometry = MeshGeometry(
         center_distance=a_w,
@@ -427,8 +516,9 @@ def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True)
         path_start_unlimited=start_unl,
         path_end_unlimited=end_unl,
         contact_ratio=(end - start) / pb,
+        contact_ratio_base_circle=(min(end_unl, t1t2) - max(start_unl, 0.0)) / pb,
         contact_ratio_unlimited=(end_unl - start_unl) / pb,
-        interference=start_unl < 0.0 or end_unl > t1t2,
+        interference=start_unl <= s_form_a - tol or end_unl >= t1t2 - s_form_b + tol,
     )
     _check_contact_ratio(geometry)
     if warn:
@@ -443,7 +533,8 @@ def rack_mesh_geometry(gear: SpurGear, rack: Rack, *, warn: bool = True) -> Mesh
     the line of action passes through the pitch point P at s = r sin(alpha)
     from T1. The rack tip line (h_a,rack above the datum) meets it at
     s = r sin(alpha) - (h_a,rack - x) m / sin(alpha), clipped at T1 = 0
-    (interference); the pinion tip leaves contact at sqrt(r_a^2 - r_b^2).
+    (interference) and at the pinion's form circle (undercut); the pinion tip
+    leaves contact at sqrt(r_a^2 - r_b^2).
     With no clipping this is the classical
     eps = [sqrt(r_a^2 - r_b^2) - r sin(alpha) + (h_a - x) m / sin(alpha)] / p_b
     (Maitra 1994, Eq. 1.29).
@@ -466,7 +557,9 @@ def rack_mesh_geometry(gear: SpurGear, rack: Rack, *, warn: bool = True) -> Mesh
     rack_addendum = (rack.addendum_coefficient - gear.profile_shift) * rack.module
     start_unl = s_pitch - rack_addendum / math.sin(alpha)
     end_unl = math.sqrt(g.tip_radius ** 2 - g.base_radius ** 2)
-    start = max(start_unl, 0.0)
+    s_form = math.sqrt(max(g.form_radius ** 2 - g.base_radius ** 2, 0.0))
+    tol = _CLIP_TOLERANCE * gear.module
+    start = max(start_unl, 0.0 if start_unl > s_form - tol else s_form)
     pb = g.base_pitch
     geometry = MeshGeometry(
         center_distance=g.pitch_radius + gear.profile_shift * gear.module,
@@ -478,8 +571,9 @@ def rack_mesh_geometry(gear: SpurGear, rack: Rack, *, warn: bool = True) -> Mesh
         path_start_unlimited=start_unl,
         path_end_unlimited=end_unl,
         contact_ratio=(end_unl - start) / pb,
+        contact_ratio_base_circle=(end_unl - max(start_unl, 0.0)) / pb,
         contact_ratio_unlimited=(end_unl - start_unl) / pb,
-        interference=start_unl < 0.0,
+        interference=start_unl <= s_form - tol,
     )
     _check_contact_ratio(geometry)
     if warn:
