@@ -1,0 +1,1 @@
+"""The ROS 2 node of the digital twin (``twin_node``) and its ROS-free helpers."""

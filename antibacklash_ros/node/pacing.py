@@ -1,0 +1,188 @@
+"""Real-time pacing of the twin: how much simulated time each timer tick integrates.
+
+The node's steady-clock timer calls :meth:`Pacer.tick` once per period. With a
+real-time factor r > 0 a tick integrates exactly the steady-clock time elapsed
+since the previous tick times r, so simulated time follows the wall clock
+whatever the timer's jitter. When a tick falls so far behind that it would
+have to catch up more than ``max_backlog`` of simulated time, it integrates
+``max_backlog``, drops the rest and counts an overrun: the backlog never grows
+without bound. With r = 0 a tick integrates chunks of one period of
+simulated time until its share of the period's wall time is spent (as fast as
+possible while staying responsive to commands and services).
+
+No ROS import here: this is unit-tested with a fake clock.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+BUDGET_FRACTION = 0.8
+"""Share of the timer period a tick may spend integrating when the real-time factor is 0."""
+
+
+@dataclass(frozen=True)
+class PacingWindow:
+    """Pacing figures over a window of ticks (e.g. one diagnostics period).
+
+    Attributes:
+        ticks: Ticks in the window.
+        wall_time: Steady-clock time covered [s].
+        sim_time: Simulated time integrated [s].
+        real_time_factor: Achieved ``sim_time / wall_time`` (0 for an empty window).
+        mean_interval: Mean time between ticks [s].
+        jitter: Standard deviation of the time between ticks [s].
+        max_interval: Longest time between ticks [s].
+        overruns: Ticks whose catch-up was capped at ``max_backlog``.
+        dropped: Simulated time not integrated because of overruns [s].
+        busy: Steady-clock time spent inside ticks [s].
+    """
+
+    ticks: int
+    wall_time: float
+    sim_time: float
+    real_time_factor: float
+    mean_interval: float
+    jitter: float
+    max_interval: float
+    overruns: int
+    dropped: float
+    busy: float
+
+
+class Pacer:
+    """Turns steady-clock ticks into simulated durations.
+
+    Args:
+        period: Timer period [s] (1 / publish rate).
+        real_time_factor: Simulated seconds per wall second; 0 = as fast as possible.
+        max_backlog: Most simulated time one tick may integrate [s].
+        clock: Steady clock returning seconds (``time.monotonic`` by default).
+
+    Raises:
+        ValueError: For a non-positive period or backlog, or a negative factor.
+
+    Example:
+        >>> now = [0.0]
+        >>> pacer = Pacer(0.001, 1.0, 0.05, clock=lambda: now[0])
+        >>> pacer.start()
+        >>> now[0] = 0.0012
+        >>> steps = []
+        >>> round(pacer.tick(steps.append), 9)
+        0.0012
+    """
+
+    def __init__(
+        self,
+        period: float,
+        real_time_factor: float,
+        max_backlog: float,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not (period > 0 and max_backlog > 0 and real_time_factor >= 0):
+            raise ValueError(
+                f'period = {period!r} s, max_backlog = {max_backlog!r} s must be > 0 and '
+                f'real_time_factor = {real_time_factor!r} >= 0'
+            )
+        self.period = float(period)
+        self.real_time_factor = float(real_time_factor)
+        self.max_backlog = float(max_backlog)
+        self._clock = clock
+        self._last: float | None = None
+        self.total_overruns = 0
+        self.total_dropped = 0.0
+        self.total_ticks = 0
+        self._clear_window(clock())
+
+    def _clear_window(self, now: float) -> None:
+        self._window_start = now
+        self._ticks = 0
+        self._sum = 0.0
+        self._sum_sq = 0.0
+        self._max = 0.0
+        self._sim = 0.0
+        self._overruns = 0
+        self._dropped = 0.0
+        self._busy = 0.0
+
+    def start(self) -> None:
+        """Start (or restart after a pause) timing from now, owing nothing; new window."""
+        self._last = self._clock()
+        self._clear_window(self._last)
+
+    def set_real_time_factor(self, real_time_factor: float) -> None:
+        """Change the real-time factor from the next tick on (window restarts)."""
+        self.real_time_factor = float(real_time_factor)
+        self._clear_window(self._clock())
+
+    def tick(self, advance: Callable[[float], object]) -> float:
+        """Integrate what this tick owes by calling ``advance(duration_s)``.
+
+        Args:
+            advance: Integrates the given simulated time [s]; may be called
+                several times (real-time factor 0) or not at all.
+
+        Returns:
+            The simulated time integrated in this tick [s].
+        """
+        now = self._clock()
+        if self._last is None:
+            self._last = now
+        interval = now - self._last
+        self._last = now
+        self.total_ticks += 1
+        self._ticks += 1
+        self._sum += interval
+        self._sum_sq += interval * interval
+        self._max = max(self._max, interval)
+        if self.real_time_factor > 0:
+            owed = interval * self.real_time_factor
+            if owed > self.max_backlog:
+                self._overruns += 1
+                self.total_overruns += 1
+                self._dropped += owed - self.max_backlog
+                self.total_dropped += owed - self.max_backlog
+                owed = self.max_backlog
+            if owed > 0:
+                advance(owed)
+            done = owed
+        else:
+            done = 0.0
+            deadline = now + BUDGET_FRACTION * self.period
+            while True:
+                chunk = min(self.period, self.max_backlog - done)
+                advance(chunk)
+                done += chunk
+                if done >= self.max_backlog or self._clock() >= deadline:
+                    break
+        self._sim += done
+        self._busy += self._clock() - now
+        return done
+
+    def window(self) -> PacingWindow:
+        """Return the figures since the previous call and start a new window."""
+        now = self._clock()
+        wall = now - self._window_start
+        n = self._ticks
+        mean = self._sum / n if n else 0.0
+        var = max(0.0, self._sum_sq / n - mean * mean) if n else 0.0
+        out = PacingWindow(
+            ticks=self._ticks,
+            wall_time=wall,
+            sim_time=self._sim,
+            real_time_factor=self._sim / wall if wall > 0 else 0.0,
+            mean_interval=mean,
+            jitter=math.sqrt(var),
+            max_interval=self._max,
+            overruns=self._overruns,
+            dropped=self._dropped,
+            busy=self._busy,
+        )
+        self._clear_window(now)
+        return out
