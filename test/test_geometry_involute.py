@@ -5,15 +5,17 @@ from __future__ import annotations
 import math
 import warnings
 
+import numpy as np
 import pytest
 
 from antibacklash_ros.model.geometry import (
+    ContactLimit,
     GeometryWarning,
     Rack,
     SpurGear,
     gear_mesh_geometry,
-    involute,
     inverse_involute,
+    involute,
     rack_mesh_geometry,
     tooth_geometry,
 )
@@ -137,17 +139,81 @@ def test_paper_rack_mesh_interferes_and_is_clipped():
     rb = r * math.cos(alpha)
     limited = math.sqrt(ra ** 2 - rb ** 2) / (math.pi * 0.002 * math.cos(alpha))
     assert mesh.contact_ratio == pytest.approx(limited, rel=1e-9)
+    assert mesh.contact_ratio_base_circle == mesh.contact_ratio
     assert mesh.contact_ratio_unlimited > mesh.contact_ratio
+    # the undercut pinion's involute starts above its base circle: the path is shorter still
+    form = rack_mesh_geometry(g, rack, limit=ContactLimit.FORM_CIRCLE)
+    assert form.contact_ratio == mesh.contact_ratio_form_circle
+    assert form.contact_ratio < mesh.contact_ratio
+    assert form.path_start == pytest.approx(
+        math.sqrt(tooth_geometry(g).form_radius ** 2 - rb ** 2))
 
 
 def test_paper_pinion_pair_contact_ratio():
-    """The geometric contact ratio of two 24-tooth 14.5 deg pinions (closed form), not
-    the paper's stated 1.97."""
+    """The tip-to-tip contact ratio of two 24-tooth 14.5 deg pinions (closed form; the
+    tips stay outside T1T2), not the paper's stated 1.97; undercut shortens the usable path."""
     g = SpurGear(24, 0.002, 14.5 * DEG, 0.02)
     mesh = gear_mesh_geometry(g, g)
     assert mesh.contact_ratio == pytest.approx(
         _contact_ratio_closed_form(24, 24, 0.002, 14.5 * DEG), rel=1e-9)
+    assert mesh.contact_ratio_unlimited == pytest.approx(mesh.contact_ratio)
     assert 1.8 < mesh.contact_ratio < 1.97
+    assert not mesh.interference
+    assert mesh.form_interference
+    form = gear_mesh_geometry(g, g, limit=ContactLimit.FORM_CIRCLE)
+    assert 1.0 < form.contact_ratio < mesh.contact_ratio
+
+
+@pytest.mark.parametrize(('z', 'alpha_deg', 'x'), [(30, 20.0, 0.0), (40, 14.5, 0.0),
+                                                   (20, 20.0, 0.2), (50, 25.0, -0.3)])
+def test_form_radius_without_undercut(z, alpha_deg, x):
+    """Gear cut by a rack with tip fillet rho: the generated involute ends where the straight
+    flank of the rack ends, d_Ff = sqrt(d_b^2 + [d sin(a) - 2 (h_fP - rho (1 - sin a) - x m)
+    / sin(a)]^2) (ISO 21771 / DIN 3960, form diameter of rack-generated gears)."""
+    m, alpha = 0.002, alpha_deg * DEG
+    gear = SpurGear(z, m, alpha, 0.02, profile_shift=x)
+    g = tooth_geometry(gear)
+    d, db = m * z, m * z * math.cos(alpha)
+    h = (1.25 - 0.38 * (1.0 - math.sin(alpha)) - x) * m
+    d_ff = math.sqrt(db ** 2 + (d * math.sin(alpha) - 2.0 * h / math.sin(alpha)) ** 2)
+    assert not g.undercut
+    assert g.undercut_depth == 0.0
+    assert 2.0 * g.form_radius == pytest.approx(d_ff, rel=1e-12)
+
+
+def _swept_fillet_angle(gear, radius):
+    """Brute force: smallest polar angle of the rack cutter's tip fillet over a dense set of
+    rolling positions, near the given radius (an independent sweep of the cutter motion)."""
+    g = tooth_geometry(gear, warn=False)
+    m, alpha = gear.module, gear.pressure_angle
+    r, rf, rho = g.pitch_radius, g.root_radius, gear.root_fillet_coefficient * gear.module
+    xc = (math.pi / 4) * m + (r - rf - rho) * math.tan(alpha) + rho / math.cos(alpha)
+    yc = rf + rho
+    arc = np.linspace(math.pi + alpha, 1.5 * math.pi, 200)
+    px, py = xc + rho * np.cos(arc), yc + rho * np.sin(arc)
+    phi = np.linspace(-1.2, 1.2, 30001)[:, None]
+    x, y = px[None, :] - r * phi, py[None, :]
+    xg = np.cos(phi) * x + np.sin(phi) * y
+    yg = -np.sin(phi) * x + np.cos(phi) * y
+    near = np.abs(np.hypot(xg, yg) - radius) < 2e-6
+    return np.arctan2(xg, yg)[near].min()
+
+
+def test_undercut_form_radius_against_brute_force_sweep():
+    """A 10-tooth 20 deg pinion is deeply undercut: above the form radius the swept
+    fillet stays outside the involute, below it the fillet cuts into the involute."""
+    gear = SpurGear(10, 0.002, 20.0 * DEG, 0.02)
+    g = tooth_geometry(gear, warn=False)
+    assert g.undercut and g.form_radius > g.base_radius
+    assert g.undercut_depth > 1e-5
+
+    def involute_angle(radius):
+        a = math.acos(g.base_radius / radius)
+        return g.base_half_angle - (math.tan(a) - a)
+
+    above, below = g.form_radius + 20e-6, g.form_radius - 20e-6
+    assert _swept_fillet_angle(gear, above) > involute_angle(above)
+    assert _swept_fillet_angle(gear, below) < involute_angle(below)
 
 
 def test_profile_shifted_pair_working_pressure_angle():

@@ -14,11 +14,11 @@ from antibacklash_ros.model.geometry import (
     SpurGear,
     fillet_foundation_compliance,
     gear_mesh_geometry,
+    gear_mesh_stiffness,
     gear_pair_stiffness,
     gear_tooth_compliance,
     hertz_stiffness,
     iso6336_stiffness,
-    gear_mesh_stiffness,
     rack_tooth_compliance,
     tooth_geometry,
 )
@@ -185,8 +185,8 @@ def test_equal_gears_pair_symmetric_about_path_midpoint():
 
 
 def test_fillet_foundation_formula_terms():
-    """Sainsot et al. (2004) Eq. 2 at alpha_m = 0, u_f = 0: 1/k_f = P*/(E L) with
-    P* = A/theta^2 + B h^2 + C h/theta + D/theta + E h + F from their Table 1 row P*
+    """Sainsot et al. (2004) formula at alpha_m = 0, u_f = 0: 1/k_f = P*/(E L) with
+    P* = A/theta^2 + B h^2 + C h/theta + D/theta + E h + F from their coefficient table, row P*
     (A = -50.952e-5, B = 185.50e-3, C = 0.0538e-4, D = 53.300e-3, E = 0.2895, F = 0.9236)."""
     theta, h = 0.08, 2.5
     p_star = (-50.952e-5 / theta ** 2 + 185.50e-3 * h ** 2 + 0.0538e-4 * h / theta

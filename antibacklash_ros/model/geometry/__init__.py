@@ -30,6 +30,7 @@ from __future__ import annotations
 from antibacklash_ros.model.geometry.involute import (
     STEEL_POISSON_RATIO,
     STEEL_YOUNGS_MODULUS,
+    ContactLimit,
     GeometryWarning,
     MeshGeometry,
     Rack,
@@ -74,6 +75,7 @@ from antibacklash_ros.model.geometry.rack import (
 __all__ = [
     'STEEL_POISSON_RATIO',
     'STEEL_YOUNGS_MODULUS',
+    'ContactLimit',
     'GeometryWarning',
     'Iso6336Stiffness',
     'MeshCyclePlotData',

@@ -15,13 +15,14 @@ Dudley, *Handbook of Practical Gear Design*, 1984, sec. 2.3).
 
 References:
     ISO 21771:2007, Gears -- Cylindrical involute gears and gear pairs --
-    Concepts and geometry (radii: Eqs. 8-16; contact ratio: Eq. 196 ff.).
+    Concepts and geometry (radii, base pitch, contact ratio).
     Maitra, *Handbook of Gear Design*, 2nd ed., 1994, ch. 1 (undercut limit,
     z_min = 2 h_a* / sin^2 alpha).
 """
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 import warnings
@@ -47,7 +48,7 @@ class GeometryWarning(UserWarning):
 
 
 def involute(angle: float) -> float:
-    """Involute function ``inv(a) = tan(a) - a`` (ISO 21771, Eq. 22).
+    """Involute function ``inv(a) = tan(a) - a`` (ISO 21771).
 
     Args:
         angle: Pressure angle [rad].
@@ -153,7 +154,7 @@ class SpurGear:
 
     @property
     def pitch_radius(self) -> float:
-        """Reference (pitch) radius r = m z / 2 [m] (ISO 21771, Eq. 8)."""
+        """Reference (pitch) radius r = m z / 2 [m] (ISO 21771)."""
         return 0.5 * self.module * self.teeth
 
 
@@ -246,7 +247,7 @@ class ToothGeometry:
         base_pitch: Base pitch p_b = pi m cos(alpha) [m].
         base_half_angle: Half the angle the tooth subtends on the base circle,
             alpha_2 = pi/(2z) + inv(alpha) + 2 x tan(alpha)/z [rad]
-            (Yang & Lin 1987; Tian 2004, Eq. 3.4).
+            (Yang & Lin 1987; Tian 2004).
         base_half_thickness: Half chordal thickness at the base circle
             r_b sin(alpha_2) [m].
         tip_half_thickness: Half chordal tooth thickness at the tip [m].
@@ -298,15 +299,17 @@ def tooth_geometry(gear: SpurGear, *, warn: bool = True) -> ToothGeometry:
     """
     geometry = _tooth_geometry(gear)
     if warn and geometry.undercut:
+        angle_deg = math.degrees(gear.pressure_angle)
         warnings.warn(
-            f'gear with {gear.teeth} teeth at pressure angle {math.degrees(gear.pressure_angle):.2f}'
+            f'gear with {gear.teeth} teeth at pressure angle {angle_deg:.2f}'
             f' deg and profile shift {gear.profile_shift:g} is undercut by the generating rack '
             f'(classical limit z_min = 2(h_a*-x)/sin^2(alpha) = '
             f'{geometry.minimum_teeth_without_undercut:.1f}); the fillet cuts '
             f'{geometry.undercut_depth * 1e6:.2f} um into the involute below '
             f'r = {geometry.form_radius * 1e3:.4f} mm (base radius '
-            f'{geometry.base_radius * 1e3:.4f} mm). Contact is limited to the involute above '
-            f'that radius; the tooth beam keeps the base-circle thickness below it.',
+            f'{geometry.base_radius * 1e3:.4f} mm). ContactLimit.FORM_CIRCLE limits contact '
+            f'to the involute above that radius; the tooth beam keeps the base-circle '
+            f'thickness below it.',
             GeometryWarning,
             stacklevel=2,
         )
@@ -320,7 +323,7 @@ def _tooth_geometry(gear: SpurGear) -> ToothGeometry:
     alpha = gear.pressure_angle
     x = gear.profile_shift
     r = 0.5 * m * z
-    rb = r * math.cos(alpha)  # ISO 21771 Eq. 11
+    rb = r * math.cos(alpha)  # ISO 21771
     ra = r + (gear.addendum_coefficient + x) * m
     rf = r - (gear.dedendum_coefficient - x) * m
     alpha2 = math.pi / (2.0 * z) + involute(alpha) + 2.0 * x * math.tan(alpha) / z
@@ -408,6 +411,17 @@ def _undercut_form_radius(gear: SpurGear, rb: float, ra: float, rf: float,
     return float(radius[i] + w * (radius[i + 1] - radius[i])), depth
 
 
+class ContactLimit(enum.Enum):
+    """Where the usable path of contact ends on a tooth flank."""
+
+    #: At the tangency point of the line of action with the base circle (T1, T2):
+    #: the involute is taken to reach the base circle (undercut ignored).
+    BASE_CIRCLE = 'base_circle'
+    #: At the form circle, where the generated involute starts
+    #: (``ToothGeometry.form_radius``; above the base circle if undercut).
+    FORM_CIRCLE = 'form_circle'
+
+
 @dataclass(frozen=True)
 class MeshGeometry:
     """Kinematics of one mesh along the line of action.
@@ -421,66 +435,90 @@ class MeshGeometry:
         working_pressure_angle: Operating pressure angle alpha_w [rad].
         base_pitch: Base pitch p_b [m].
         line_of_action_length: T1-T2 [m] (infinite for a rack).
+        limit: Where the usable path ends (:class:`ContactLimit`).
         path_start: Start of the usable path of contact (tip of gear b, or
-            the form circle of gear a if the tip would reach below it) [m].
+            the limit on gear a if the tip reaches beyond it) [m].
         path_end: End of the usable path of contact (tip of gear a, or the
-            form circle of gear b) [m].
+            limit on gear b) [m].
         path_start_unlimited: Where the tip of gear b meets the line of action,
-            before clipping at T1 [m]; negative means interference.
+            before clipping [m]; negative means interference.
         path_end_unlimited: Where the tip of gear a meets the line of action,
-            before clipping at T2 [m].
-        contact_ratio: (path_end - path_start) / p_b [-].
-        contact_ratio_base_circle: Contact ratio with the path clipped only at
-            the base-circle tangency points T1, T2 (ignores undercut) [-].
+            before clipping [m].
+        contact_ratio: (path_end - path_start) / p_b for the chosen limit [-].
+        contact_ratio_base_circle: Contact ratio clipped at T1, T2 [-].
+        contact_ratio_form_circle: Contact ratio clipped at the form circles [-].
         contact_ratio_unlimited: Tip-to-tip contact ratio ignoring interference [-].
-        interference: True if a tip reaches below the usable involute (form
-            circle or base circle) of the mating tooth.
+        interference: True if a tip reaches past a base-circle tangency point.
+        form_interference: True if a tip reaches below the form circle of the
+            mating tooth (into its fillet or undercut).
     """
 
     center_distance: float
     working_pressure_angle: float
     base_pitch: float
     line_of_action_length: float
+    limit: ContactLimit
     path_start: float
     path_end: float
     path_start_unlimited: float
     path_end_unlimited: float
     contact_ratio: float
     contact_ratio_base_circle: float
+    contact_ratio_form_circle: float
     contact_ratio_unlimited: float
     interference: bool
+    form_interference: bool
 
 
 def _warn_interference(kind: str, geometry: MeshGeometry) -> None:
-    if geometry.interference:
+    if geometry.interference or geometry.form_interference:
+        where = 'the base-circle tangency point' if geometry.interference else 'the form circle'
         warnings.warn(
-            f'{kind} mesh: a tip reaches below the usable involute of the mating tooth '
-            f'(interference with its base circle or undercut fillet); the path of contact is '
-            f'clipped there, giving contact ratio {geometry.contact_ratio:.3f} (clipped at the '
-            f'base-circle tangency points only: {geometry.contact_ratio_base_circle:.3f}; '
-            f'tip to tip: {geometry.contact_ratio_unlimited:.3f}).',
+            f'{kind} mesh: a tip reaches past {where} of the mating tooth (interference); '
+            f'the path of contact is clipped at the {geometry.limit.value.replace("_", " ")}: '
+            f'contact ratio {geometry.contact_ratio:.3f} (base circle '
+            f'{geometry.contact_ratio_base_circle:.3f}, form circle '
+            f'{geometry.contact_ratio_form_circle:.3f}, tip to tip '
+            f'{geometry.contact_ratio_unlimited:.3f}).',
             GeometryWarning,
             stacklevel=3,
         )
 
 
-def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True) -> MeshGeometry:
+def _clip_low(unlimited: float, limit: float, tol: float) -> float:
+    """Clip a path end at a lower limit, ignoring clipping by less than ``tol``."""
+    return unlimited if unlimited > limit - tol else limit
+
+
+def _clip_high(unlimited: float, limit: float, tol: float) -> float:
+    """Clip a path end at an upper limit, ignoring clipping by less than ``tol``."""
+    return unlimited if unlimited < limit + tol else limit
+
+
+def _form_path(g: ToothGeometry) -> float:
+    """Distance from a gear's own tangency point to its form circle on the line of action."""
+    return math.sqrt(max(g.form_radius ** 2 - g.base_radius ** 2, 0.0))
+
+
+def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True,
+                       limit: ContactLimit = ContactLimit.BASE_CIRCLE) -> MeshGeometry:
     """Path of contact and contact ratio of an external spur-gear pair.
 
     The gears run at the zero-backlash centre distance for their profile
     shifts: inv(alpha_w) = inv(alpha) + 2 tan(alpha) (x_a + x_b)/(z_a + z_b)
-    (ISO 21771, Eq. 61) and a_w = (r_a + r_b) cos(alpha)/cos(alpha_w).
+    (ISO 21771) and a_w = (r_a + r_b) cos(alpha)/cos(alpha_w).
     The tip of gear b enters contact at s = T1T2 - sqrt(r_a,b^2 - r_b,b^2) and
     the tip of gear a leaves it at s = sqrt(r_a,a^2 - r_b,a^2); both are clipped
-    to [0, T1T2] (interference limit) and to the form circles, where the
-    usable involute of each gear starts (``ToothGeometry.form_radius``,
-    above the base circle for undercut gears). Contact ratio
-    eps_alpha = (s_end - s_start) / p_b (ISO 21771, Eq. 196).
+    to [0, T1T2] (interference limit) or, with
+    :attr:`ContactLimit.FORM_CIRCLE`, to the form circles where the usable
+    involute of each gear starts. Contact ratio
+    eps_alpha = (s_end - s_start) / p_b (ISO 21771).
 
     Args:
         gear_a: Driving gear.
         gear_b: Driven gear; same module and pressure angle.
         warn: Emit a :class:`GeometryWarning` on undercut or interference.
+        limit: Where the usable path of contact ends.
 
     Returns:
         The mesh geometry.
@@ -500,25 +538,30 @@ def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True)
     t1t2 = a_w * math.sin(alpha_w)
     start_unl = t1t2 - math.sqrt(gb.tip_radius ** 2 - gb.base_radius ** 2)
     end_unl = math.sqrt(ga.tip_radius ** 2 - ga.base_radius ** 2)
-    s_form_a = math.sqrt(max(ga.form_radius ** 2 - ga.base_radius ** 2, 0.0))
-    s_form_b = math.sqrt(max(gb.form_radius ** 2 - gb.base_radius ** 2, 0.0))
     tol = _CLIP_TOLERANCE * gear_a.module
-    start = max(start_unl, 0.0 if start_unl > s_form_a - tol else s_form_a)
-    end = min(end_unl, t1t2 if end_unl < t1t2 - s_form_b + tol else t1t2 - s_form_b)
+    start_base = _clip_low(start_unl, 0.0, tol)
+    end_base = _clip_high(end_unl, t1t2, tol)
+    start_form = _clip_low(start_unl, _form_path(ga), tol)
+    end_form = _clip_high(end_unl, t1t2 - _form_path(gb), tol)
+    start, end = (start_base, end_base) if limit is ContactLimit.BASE_CIRCLE else (start_form,
+                                                                                 end_form)
     pb = ga.base_pitch
     geometry = MeshGeometry(
         center_distance=a_w,
         working_pressure_angle=alpha_w,
         base_pitch=pb,
         line_of_action_length=t1t2,
+        limit=ContactLimit(limit),
         path_start=start,
         path_end=end,
         path_start_unlimited=start_unl,
         path_end_unlimited=end_unl,
         contact_ratio=(end - start) / pb,
-        contact_ratio_base_circle=(min(end_unl, t1t2) - max(start_unl, 0.0)) / pb,
+        contact_ratio_base_circle=(end_base - start_base) / pb,
+        contact_ratio_form_circle=(end_form - start_form) / pb,
         contact_ratio_unlimited=(end_unl - start_unl) / pb,
-        interference=start_unl <= s_form_a - tol or end_unl >= t1t2 - s_form_b + tol,
+        interference=start_base != start_unl or end_base != end_unl,
+        form_interference=start_form != start_unl or end_form != end_unl,
     )
     _check_contact_ratio(geometry)
     if warn:
@@ -526,23 +569,24 @@ def gear_mesh_geometry(gear_a: SpurGear, gear_b: SpurGear, *, warn: bool = True)
     return geometry
 
 
-def rack_mesh_geometry(gear: SpurGear, rack: Rack, *, warn: bool = True) -> MeshGeometry:
+def rack_mesh_geometry(gear: SpurGear, rack: Rack, *, warn: bool = True,
+                       limit: ContactLimit = ContactLimit.BASE_CIRCLE) -> MeshGeometry:
     """Path of contact and contact ratio of a pinion driving a rack.
 
     The rack datum line is at r + x m from the pinion axis (zero backlash);
     the line of action passes through the pitch point P at s = r sin(alpha)
     from T1. The rack tip line (h_a,rack above the datum) meets it at
     s = r sin(alpha) - (h_a,rack - x) m / sin(alpha), clipped at T1 = 0
-    (interference) and at the pinion's form circle (undercut); the pinion tip
-    leaves contact at sqrt(r_a^2 - r_b^2).
+    (interference) or at the pinion's form circle; the pinion tip leaves
+    contact at sqrt(r_a^2 - r_b^2) (the rack flank is straight to its root).
     With no clipping this is the classical
-    eps = [sqrt(r_a^2 - r_b^2) - r sin(alpha) + (h_a - x) m / sin(alpha)] / p_b
-    (Maitra 1994, Eq. 1.29).
+    eps = [sqrt(r_a^2 - r_b^2) - r sin(alpha) + (h_a - x) m / sin(alpha)] / p_b.
 
     Args:
         gear: Driving pinion.
         rack: The rack; same module and pressure angle.
         warn: Emit a :class:`GeometryWarning` on undercut or interference.
+        limit: Where the usable path of contact ends on the pinion.
 
     Returns:
         The mesh geometry (``line_of_action_length`` is infinite).
@@ -557,23 +601,27 @@ def rack_mesh_geometry(gear: SpurGear, rack: Rack, *, warn: bool = True) -> Mesh
     rack_addendum = (rack.addendum_coefficient - gear.profile_shift) * rack.module
     start_unl = s_pitch - rack_addendum / math.sin(alpha)
     end_unl = math.sqrt(g.tip_radius ** 2 - g.base_radius ** 2)
-    s_form = math.sqrt(max(g.form_radius ** 2 - g.base_radius ** 2, 0.0))
     tol = _CLIP_TOLERANCE * gear.module
-    start = max(start_unl, 0.0 if start_unl > s_form - tol else s_form)
+    start_base = _clip_low(start_unl, 0.0, tol)
+    start_form = _clip_low(start_unl, _form_path(g), tol)
+    start = start_base if limit is ContactLimit.BASE_CIRCLE else start_form
     pb = g.base_pitch
     geometry = MeshGeometry(
         center_distance=g.pitch_radius + gear.profile_shift * gear.module,
         working_pressure_angle=alpha,
         base_pitch=pb,
         line_of_action_length=math.inf,
+        limit=ContactLimit(limit),
         path_start=start,
         path_end=end_unl,
         path_start_unlimited=start_unl,
         path_end_unlimited=end_unl,
         contact_ratio=(end_unl - start) / pb,
-        contact_ratio_base_circle=(end_unl - max(start_unl, 0.0)) / pb,
+        contact_ratio_base_circle=(end_unl - start_base) / pb,
+        contact_ratio_form_circle=(end_unl - start_form) / pb,
         contact_ratio_unlimited=(end_unl - start_unl) / pb,
-        interference=start_unl <= s_form - tol,
+        interference=start_base != start_unl,
+        form_interference=start_form != start_unl,
     )
     _check_contact_ratio(geometry)
     if warn:

@@ -29,6 +29,7 @@ import warnings
 from dataclasses import dataclass
 
 from antibacklash_ros.model.geometry.involute import (
+    ContactLimit,
     GeometryWarning,
     Rack,
     SpurGear,
@@ -132,6 +133,7 @@ def iso6336_stiffness(
     specific_load: float | None = None,
     gear_blank_factor: float = 1.0,
     helix_angle: float = 0.0,
+    limit: ContactLimit = ContactLimit.BASE_CIRCLE,
 ) -> Iso6336Stiffness:
     """ISO 6336-1 method B single stiffness c' and mesh stiffness c_gamma_alpha.
 
@@ -145,6 +147,7 @@ def iso6336_stiffness(
             reduction.
         gear_blank_factor: C_R (1 for solid discs; ISO 6336-1 gives it for webbed blanks).
         helix_angle: beta [rad]; gives cos(beta) and z_n = z/(cos^2(beta_b) cos(beta)).
+        limit: Where the geometric path of contact ends (for eps_alpha).
 
     Returns:
         The ISO stiffness of the mesh.
@@ -153,8 +156,8 @@ def iso6336_stiffness(
     beta = check_range('helix_angle', helix_angle, 0.0, math.radians(45.0), unit='rad')
     is_rack = isinstance(gear_b, Rack)
     if contact_ratio is None:
-        mesh = rack_mesh_geometry(gear_a, gear_b) if is_rack else gear_mesh_geometry(gear_a,
-                                                                                     gear_b)
+        mesh = (rack_mesh_geometry(gear_a, gear_b, limit=limit) if is_rack
+                else gear_mesh_geometry(gear_a, gear_b, limit=limit))
         eps = mesh.contact_ratio
     else:
         eps = check_range('contact_ratio', contact_ratio, 1.0, 5.0)

@@ -9,7 +9,7 @@ the stiffness
 (:mod:`~antibacklash_ros.model.geometry.potential_energy`,
 :mod:`~antibacklash_ros.model.geometry.rack`). Pairs follow each other one
 base pitch p_b apart, and the pairs in contact act in parallel
-(Tian 2004, Eq. 3.27; Chaari et al. 2009):
+(Tian 2004; Chaari et al. 2009):
 
     k(u) = sum over pairs j in contact k_pair(s_0 + (u + j) p_b),  0 <= u < 1,
 
@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from antibacklash_ros.model.geometry.involute import (
+    ContactLimit,
     MeshGeometry,
     Rack,
     SpurGear,
@@ -298,7 +299,8 @@ def _mesh_cycle(mesh: MeshGeometry, teeth: int, pair_path: NDArray[np.float64],
 
 def gear_mesh_stiffness(gear_a: SpurGear, gear_b: SpurGear, n_samples: int = 360,
                         contact_ratio: float | None = None,
-                        path_points: int = DEFAULT_PATH_POINTS) -> MeshStiffnessCycle:
+                        path_points: int = DEFAULT_PATH_POINTS,
+                        limit: ContactLimit = ContactLimit.BASE_CIRCLE) -> MeshStiffnessCycle:
     """Mesh stiffness of a spur-gear pair over one mesh cycle.
 
     Args:
@@ -308,6 +310,8 @@ def gear_mesh_stiffness(gear_a: SpurGear, gear_b: SpurGear, n_samples: int = 360
         contact_ratio: Contact ratio to use instead of the geometric one
             (e.g. 1.97 from the paper), in [1, 5]; None = geometric.
         path_points: Points of the single-pair table along the path (>= 11).
+        limit: Where the geometric path of contact ends (base circle, or the
+            form circle of an undercut gear).
 
     Returns:
         The mesh stiffness cycle.
@@ -319,7 +323,7 @@ def gear_mesh_stiffness(gear_a: SpurGear, gear_b: SpurGear, n_samples: int = 360
         (True, True)
     """
     path_points = check_int('path_points', path_points, 11, 100_000)
-    mesh = gear_mesh_geometry(gear_a, gear_b)
+    mesh = gear_mesh_geometry(gear_a, gear_b, limit=limit)
     s = np.linspace(mesh.path_start, mesh.path_end, path_points)
     pair = gear_pair_stiffness(gear_a, gear_b, s)
     return _mesh_cycle(mesh, gear_a.teeth, s, pair.stiffness, n_samples, contact_ratio)
@@ -328,7 +332,8 @@ def gear_mesh_stiffness(gear_a: SpurGear, gear_b: SpurGear, n_samples: int = 360
 def rack_mesh_stiffness(gear: SpurGear, rack: Rack, n_samples: int = 360,
                         contact_ratio: float | None = None,
                         foundation: RackFoundation = RackFoundation.RIGID,
-                        path_points: int = DEFAULT_PATH_POINTS) -> MeshStiffnessCycle:
+                        path_points: int = DEFAULT_PATH_POINTS,
+                        limit: ContactLimit = ContactLimit.BASE_CIRCLE) -> MeshStiffnessCycle:
     """Mesh stiffness of a pinion driving a rack over one mesh cycle.
 
     Args:
@@ -339,12 +344,13 @@ def rack_mesh_stiffness(gear: SpurGear, rack: Rack, n_samples: int = 360,
             [1, 5]; None = geometric.
         foundation: Model of the rack body's foundation compliance.
         path_points: Points of the single-pair table along the path (>= 11).
+        limit: Where the geometric path of contact ends on the pinion.
 
     Returns:
         The mesh stiffness cycle.
     """
     path_points = check_int('path_points', path_points, 11, 100_000)
-    mesh = rack_mesh_geometry(gear, rack)
+    mesh = rack_mesh_geometry(gear, rack, limit=limit)
     s = np.linspace(mesh.path_start, mesh.path_end, path_points)
     pair = rack_pair_stiffness(gear, rack, s, foundation)
     return _mesh_cycle(mesh, gear.teeth, s, pair.stiffness, n_samples, contact_ratio)

@@ -11,7 +11,7 @@ fillet-foundation (gear body) deflection add in series:
 
     1/k_pair = 1/k_h + sum over both teeth (1/k_b + 1/k_s + 1/k_a + 1/k_f)
 
-Involute part (Yang & Lin 1987; Tian 2004, Eqs. 3.13, 3.17, 3.21; Chaari et
+Involute part (Yang & Lin 1987; Tian 2004; Chaari et
 al. 2009), integration variable alpha from -alpha_1 (contact point) to
 alpha_2 (base circle), half thickness h = r_b [sin a + (alpha_2 - a) cos a],
 dx = r_b (alpha_2 - a) cos a da:
@@ -25,7 +25,7 @@ The contact point of the involute at roll angle s/r_b has
 alpha_1 = s / r_b - alpha_2 (its pressure angle alpha_k satisfies
 tan alpha_k = s / r_b and the polar half angle is alpha_2 - inv alpha_k).
 
-Root circle inside the base circle (Chen & Shao 2011, Eqs. 8-10; Wan et al.
+Root circle inside the base circle (Chen & Shao 2011; Wan et al.
 2014): between the root circle and the base circle the flank is modelled as
 straight, of constant half thickness h_b = r_b sin(alpha_2), from
 x_r = sqrt(r_f^2 - h_b^2) to x_b = r_b cos(alpha_2) on the centre line. With
@@ -40,8 +40,8 @@ contact point) the beam integrals are closed form:
 If the root circle lies outside the base circle, the involute integrals
 stop at the root circle instead (alpha = alpha_2 - sqrt((r_f/r_b)^2 - 1)).
 
-The fillet foundation term is that of Sainsot, Velex & Duverger (2004), Eq. 2
-and Table 1 (see :func:`fillet_foundation_compliance`). E is used as is
+The fillet foundation term is that of Sainsot, Velex & Duverger (2004), their
+formula and table of coefficients (see :func:`fillet_foundation_compliance`). E is used as is
 (plane stress, as in Tian 2004); the Hertzian stiffness is the
 load-independent closed form of Yang & Sun (1985),
 k_h = pi E L / (4 (1 - nu^2)) for equal materials.
@@ -77,7 +77,7 @@ from scipy.integrate import quad_vec
 from antibacklash_ros.model.geometry.involute import SpurGear, tooth_geometry
 from antibacklash_ros.model.geometry.validation import check_range
 
-#: Sainsot et al. (2004) Table 1: coefficients A_i..F_i of
+#: Sainsot et al. (2004), table of coefficients A_i..F_i of
 #: X_i*(h_fi, theta_f) = A_i/theta_f^2 + B_i h_fi^2 + C_i h_fi/theta_f + D_i/theta_f
 #: + E_i h_fi + F_i, rows L*, M*, P*, Q*.
 SAINSOT_COEFFICIENTS = np.array([
@@ -92,7 +92,7 @@ SAINSOT_COEFFICIENTS = np.array([
 #: :func:`fillet_foundation_compliance`.
 SOLID_GEAR_HFI = 3.0
 
-#: Shear correction factor of a rectangular section (Tian 2004, Eq. 3.15).
+#: Shear correction factor of a rectangular section (Tian 2004).
 SHEAR_FACTOR = 1.2
 
 
@@ -132,7 +132,7 @@ def hertz_stiffness(
 
     k_h = pi L / (2 [(1 - nu_a^2)/E_a + (1 - nu_b^2)/E_b]), which for equal
     materials is the closed form k_h = pi E L / (4 (1 - nu^2)) of Yang & Sun
-    (1985), Eq. 19 (also Tian 2004, Eq. 3.8).
+    (1985) (also Tian 2004).
 
     Args:
         face_width: Contact length L [m].
@@ -146,7 +146,7 @@ def hertz_stiffness(
 
     Example:
         >>> round(hertz_stiffness(0.02, 2.06e11, 0.3) / 1e9, 4)
-        3.5561
+        3.5559
     """
     check_range('face_width', face_width, 0.0, None, low_inclusive=False, unit='m')
     e_a = check_range('youngs_modulus_a', youngs_modulus_a, 0.0, None, low_inclusive=False)
@@ -170,8 +170,8 @@ def fillet_foundation_compliance(
     """Fillet-foundation (gear body) compliance of Sainsot et al. (2004) [m/N].
 
     1/k_f = cos^2(alpha_m)/(E L) {L* (u_f/S_f)^2 + M* (u_f/S_f) + P* (1 + Q* tan^2 alpha_m)}
-    (Sainsot, Velex & Duverger 2004, Eq. 2), with L*, M*, P*, Q* the
-    polynomials of Table 1 in h_fi = r_f / r_int and theta_f [rad]
+    (Sainsot, Velex & Duverger 2004), with L*, M*, P*, Q* the
+    fitted polynomials in h_fi = r_f / r_int and theta_f [rad]
     (:data:`SAINSOT_COEFFICIENTS`).
 
     Args:
@@ -270,7 +270,7 @@ def gear_tooth_compliance(gear: SpurGear, path_position: ArrayLike) -> ToothComp
     x_c = rb * (cos1 + (a1 + a2) * np.sin(a1))
     h_c = rb * ((a1 + a2) * cos1 - sin1)
     if g.root_inside_base:
-        # straight flank between root and base circle (Chen & Shao 2011, Eqs. 8-10)
+        # straight flank between root and base circle (Chen & Shao 2011)
         h_b = g.base_half_thickness
         x_b = rb * math.cos(a2)
         x_r = math.sqrt(g.root_radius ** 2 - h_b ** 2)
@@ -288,7 +288,7 @@ def gear_tooth_compliance(gear: SpurGear, path_position: ArrayLike) -> ToothComp
         alpha_f = math.acos(rb / g.root_radius)
         theta_f = a2 - (math.tan(alpha_f) - alpha_f)
 
-    # fillet foundation (Sainsot et al. 2004, Eq. 2)
+    # fillet foundation (Sainsot et al. 2004)
     r_f = g.root_radius
     r_int = 0.5 * gear.bore_diameter
     h_fi = r_f / r_int if r_int > 0.0 else SOLID_GEAR_HFI

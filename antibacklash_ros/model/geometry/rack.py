@@ -11,7 +11,7 @@ angle alpha (the pressure angle) with the rack datum line whatever the
 contact height. A unit normal force at height y_c (half thickness
 h_c = h(y_c)) splits into F_b = cos(alpha) across the tooth and a
 compressive F_a = sin(alpha) along it, and the bending moment at height y is
-(same sign convention as Tian 2004, Eq. 3.12 for the gear tooth)
+(same sign convention as Tian 2004 for the gear tooth)
 
     M(y) = cos(alpha) (y_c - y) - sin(alpha) h_c.
 
@@ -47,7 +47,7 @@ omission, :attr:`RackFoundation.MATING_PINION` gives the rack tooth the
 fillet-foundation compliance of the mating pinion tooth at the same contact.
 
 References:
-    Tian, X. (2004) MSc thesis, University of Alberta, Eqs. 3.12-3.21.
+    Tian, X. (2004) MSc thesis, University of Alberta (gear-tooth energies).
     Timoshenko, S., Gere, J. (1972) Mechanics of Materials: strain energy
     of a cantilever (shear factor 1.2 for a rectangle).
 """
