@@ -100,8 +100,10 @@ class SpurGear:
         root_fillet_coefficient: Tip radius of the generating rack rho* [-]
             (ISO 53 profile A: 0.38); used only by the undercut check.
         profile_shift: Profile shift coefficient x [-].
-        bore_diameter: Bore (hub hole) diameter [m]; 0 means a solid gear. It
-            sets r_int of the Sainsot fillet-foundation term.
+        bore_diameter: Bore (shaft seat) diameter [m]. It sets r_int of the
+            Sainsot fillet-foundation term, whose rigid boundary is the bore;
+            0 = not given, then r_int = r_f / 3 (see
+            ``potential_energy.SOLID_GEAR_HFI``).
         youngs_modulus: Young's modulus E [Pa].
         poisson_ratio: Poisson ratio nu [-].
     """

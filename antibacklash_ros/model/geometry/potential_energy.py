@@ -88,8 +88,12 @@ SAINSOT_COEFFICIENTS = np.array([
     [-6.2042e-5, 9.0889e-3, -4.0964e-4, 7.8297e-3, -0.1472, 0.6904],  # Q*
 ])
 
-#: h_fi = r_f / r_int used for a solid gear (bore_diameter = 0), see
-#: :func:`fillet_foundation_compliance`.
+#: h_fi = r_f / r_int used when no bore is given (bore_diameter = 0). In the model of
+#: Sainsot et al. the body deflection is measured against a rigid bore (the shaft seat),
+#: so a "solid" gear still needs an r_int: the formula's h_fi^2 terms make the compliance
+#: grow without bound as r_int -> 0. 3.0 stands for a shaft of a third of the root
+#: diameter (14.3 mm for the paper's 43 mm root-diameter pinion); give the real bore
+#: when it is known.
 SOLID_GEAR_HFI = 3.0
 
 #: Shear correction factor of a rectangular section (Tian 2004).
