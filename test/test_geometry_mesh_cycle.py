@@ -163,3 +163,15 @@ def test_plot_data_and_plot(standard_cycle):
     plot_mesh_cycle(ax, standard_cycle, label='30/30')
     assert ax.get_lines()
     plt.close(fig)
+
+
+def test_rack_contact_height_at_pitch_point(paper_pinion, paper_rack):
+    """At the pitch point (s = r sin alpha) the contact lies on the rack datum line,
+    h_f* m above the rack root; the pinion tip contacts lower on the rack flank."""
+    from antibacklash_ros.model.geometry import rack_contact_height
+
+    s_pitch = paper_pinion.pitch_radius * math.sin(paper_pinion.pressure_angle)
+    assert rack_contact_height(paper_pinion, paper_rack, s_pitch) == pytest.approx(
+        1.25 * 0.002)
+    assert rack_contact_height(paper_pinion, paper_rack, s_pitch + 0.001) == pytest.approx(
+        1.25 * 0.002 - 0.001 * math.sin(paper_pinion.pressure_angle))
