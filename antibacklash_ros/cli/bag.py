@@ -1,0 +1,198 @@
+"""``antibacklash bag``: replay, compare and record rosbag2 bags of the twin.
+
+``replay`` and ``compare`` need no ROS installation (they use ``rosbags``);
+``record`` uses rclpy. Exit status: 0 success (compare: pass), 1 compare fail,
+2 error (a one-line message).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from antibacklash_ros.bag.compare import Tolerance, Tolerances, compare, plot
+from antibacklash_ros.bag.errors import BagError
+from antibacklash_ros.bag.reader import read_bag
+from antibacklash_ros.bag.replay import CommandTiming, Origin, SampleTimes, resolve_origin
+from antibacklash_ros.bag.run import replay_bag
+from antibacklash_ros.bag.topics import COMMAND_ROLES, OUTPUT_ROLES, BagTopics, Role, parse_topic_override
+from antibacklash_ros.bag.writer import Storage
+from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
+from antibacklash_ros.model.simulator import DivergedError
+
+if TYPE_CHECKING:
+    import argparse
+
+    from antibacklash_ros.config import Config
+
+
+def _origin(text: str) -> Origin | int:
+    try:
+        return Origin(text)
+    except ValueError:
+        pass
+    try:
+        return int(text)
+    except ValueError:
+        raise CliError(f'--origin {text!r}: expected auto, start, stamps or a bag time in ns') from None
+
+
+def add_topic_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--namespace`` and ``--topic ROLE=NAME``."""
+    parser.add_argument('--namespace', default='', metavar='NS',
+                        help='namespace the twin ran in, e.g. /twin (topics become /twin/joint_states, ...)')
+    parser.add_argument('--topic', dest='topic_overrides', action='append', default=[], metavar='ROLE=NAME',
+                        help='read or write another topic name for a role, e.g. torque=/machine/torque '
+                        f'(roles: {", ".join(r.value for r in Role)}; repeatable)')
+
+
+def topics_from_args(args: argparse.Namespace, config: Config) -> BagTopics:
+    """Resolve the topic names of the configuration, ``--namespace`` and ``--topic``."""
+    overrides = dict(parse_topic_override(text) for text in args.topic_overrides)
+    return BagTopics.from_config(config, args.namespace, overrides)
+
+
+def _add_replay_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--origin', default='auto', metavar='MODE',
+                        help='simulated time zero: auto (default), start (first message), stamps (where the '
+                        "recorded joint-state stamps were zero: the twin node's start), or a bag time in ns")
+    parser.add_argument('--samples', choices=[m.value for m in SampleTimes], default='auto',
+                        help='output sample times: the recorded joint-state stamps if any (auto), a grid at '
+                        '--rate, or the recorded stamps')
+    parser.add_argument('--command-timing', choices=[m.value for m in CommandTiming], default='recorded',
+                        help="apply commands at their bag times (recorded) or at the node's tick before "
+                        'them (ticks)')
+    parser.add_argument('--rate', type=float, metavar='HZ', help='output grid rate (default node.publish_rate)')
+    parser.add_argument('--tail', type=float, default=0.0, metavar='S',
+                        help='simulated time to go on after the last message (default 0)')
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``bag`` with ``replay``, ``compare`` and ``record``."""
+    bag = subparsers.add_parser('bag', help='replay, compare and record rosbag2 bags',
+                                description=__doc__.split('\n\n')[0])
+    sub = bag.add_subparsers(dest='bag_command', metavar='ACTION', required=True)
+
+    rp = sub.add_parser('replay', help='replay the commands of a bag through the model into a new bag',
+                        description='Read the command topics of BAG (sqlite3 or MCAP), feed them through the '
+                        'model at their recorded times and write the outputs to a new bag on the same timeline.')
+    rp.add_argument('bag', metavar='BAG', help='bag directory, .db3 or .mcap file')
+    rp.add_argument('--out', metavar='OUT', help='bag to write (must not exist; default BAG_replay)')
+    rp.add_argument('--storage', choices=[s.value for s in Storage], default='sqlite3')
+    _add_replay_options(rp)
+    add_topic_options(rp)
+    add_config_options(rp)
+    rp.set_defaults(func=run_replay)
+
+    cp = sub.add_parser('compare', help='compare replayed outputs against recorded ones (CI: exit 0/1/2)',
+                        description='Compare the joint positions and DTE recorded in RECORDED with those of '
+                        'REPLAYED, or of a replay of RECORDED made on the fly.')
+    cp.add_argument('recorded', metavar='RECORDED')
+    cp.add_argument('replayed', metavar='REPLAYED', nargs='?', help='replayed bag (default: replay now)')
+    defaults = Tolerances()
+    for kind, label, unit in (('angle', 'pinion angles', 'rad'), ('rack', 'rack position', 'm'),
+                              ('dte', 'DTE', 'm')):
+        tol = getattr(defaults, kind)
+        cp.add_argument(f'--max-{kind}', type=float, default=tol.max, metavar=unit.upper(),
+                        help=f'largest error of the {label} [{unit}] (default {tol.max:g})')
+        cp.add_argument(f'--rms-{kind}', type=float, default=tol.rms, metavar=unit.upper(),
+                        help=f'largest RMS error of the {label} [{unit}] (default {tol.rms:g})')
+    cp.add_argument('--json', action='store_true', help='print the report as JSON')
+    cp.add_argument('--plot', metavar='FILE.png', help='plot recorded against replayed')
+    _add_replay_options(cp)
+    add_topic_options(cp)
+    add_config_options(cp)
+    cp.set_defaults(func=run_compare)
+
+    rc = sub.add_parser('record', help='record the twin\'s topics to a bag (rclpy, no rosbag2 needed)',
+                        description='Record the command and output topics of the twin to OUT until Ctrl-C '
+                        'or --duration.')
+    rc.add_argument('out', metavar='OUT', help='bag to write (must not exist)')
+    rc.add_argument('--storage', choices=[s.value for s in Storage], default='sqlite3')
+    rc.add_argument('--duration', type=float, metavar='S', help='stop after S seconds of wall time')
+    rc.add_argument('--roles', metavar='ROLE,...', help='record only these roles (default all)')
+    add_topic_options(rc)
+    add_config_options(rc)
+    rc.set_defaults(func=run_record)
+
+
+def _replay(args: argparse.Namespace, config: Config, topics: BagTopics, source: str, out: Path,
+            storage: Storage) -> object:
+    progress = Progress(f'replaying {source}')
+    try:
+        return replay_bag(source, out, config, topics, storage=storage, origin=_origin(args.origin),
+                          samples=SampleTimes(args.samples), timing=CommandTiming(args.command_timing),
+                          rate=args.rate, tail=args.tail, progress=progress)
+    except (BagError, DivergedError) as err:
+        raise CliError(str(err)) from None
+    finally:
+        progress.done()
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """``bag replay``."""
+    config = config_from_args(args)
+    try:
+        topics = topics_from_args(args, config)
+    except BagError as err:
+        raise CliError(str(err)) from None
+    source = Path(args.bag)
+    out = Path(args.out) if args.out else source.with_name(f'{source.stem if source.is_file() else source.name}'
+                                                            '_replay')
+    result = _replay(args, config, topics, args.bag, out, Storage(args.storage))
+    s = result.summary
+    print(f'{result.path}: {s.samples} samples over {s.simulated:.6g} s simulated, {s.commands} commands '
+          f'applied' + (f', {s.rejected} rejected' if s.rejected else '') + f' ({result.storage.value})')
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    """``bag compare``: 0 pass, 1 fail."""
+    config = config_from_args(args)
+    tolerances = Tolerances(**{kind: Tolerance(getattr(args, f'max_{kind}'), getattr(args, f'rms_{kind}'))
+                               for kind in ('angle', 'rack', 'dte')})
+    try:
+        topics = topics_from_args(args, config)
+        recorded = read_bag(args.recorded, topics, COMMAND_ROLES + OUTPUT_ROLES, require=(Role.JOINT_STATES,))
+        with tempfile.TemporaryDirectory(prefix='antibacklash-compare-') as tmp:
+            if args.replayed:
+                replayed = read_bag(args.replayed, topics, OUTPUT_ROLES, require=(Role.JOINT_STATES,))
+            else:
+                out = Path(tmp) / 'replayed'
+                _replay(args, config, topics, args.recorded, out, Storage.SQLITE3)
+                replayed = read_bag(out, topics, OUTPUT_ROLES, require=(Role.JOINT_STATES,))
+                replayed = dataclasses.replace(replayed, path=Path("(replayed now)"))
+        origin_text = replayed.custom_data.get('antibacklash.origin_ns')
+        origin = int(origin_text) if origin_text else resolve_origin(recorded, _origin(args.origin))
+        result = compare(recorded, replayed, origin, tolerances)
+        if args.plot:
+            plot(result, args.plot)
+    except BagError as err:
+        raise CliError(str(err)) from None
+    print(result.to_json() if args.json else result.report())
+    return 0 if result.passed else 1
+
+
+def run_record(args: argparse.Namespace) -> int:
+    """``bag record``."""
+    from antibacklash_ros.bag.record import record
+
+    config = config_from_args(args)
+    try:
+        topics = topics_from_args(args, config)
+        roles = tuple(Role) if not args.roles else tuple(Role(r.strip()) for r in args.roles.split(','))
+    except ValueError as err:
+        raise CliError(f'--roles {args.roles!r}: {err}') from None
+    except BagError as err:
+        raise CliError(str(err)) from None
+    try:
+        result = record(args.out, topics, storage=Storage(args.storage), duration=args.duration, roles=roles,
+                        log=lambda text: print(text, file=sys.stderr))
+    except BagError as err:
+        raise CliError(str(err)) from None
+    counts = ', '.join(f'{topic} {n}' for topic, n in result.counts.items())
+    print(f'{result.path}: {result.messages} messages over {result.duration:.3f} s ({counts})')
+    return 0
