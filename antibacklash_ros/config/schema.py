@@ -86,14 +86,14 @@ class MeshStiffnessConfig:
         low_open=True, high=1e12,
     )
     ratio: float = param(
-        1.6, '', 'wave: double-contact / single-contact stiffness (assumed, Fig. 2 not given)',
+        1.4, '', 'wave: double- over single-contact stiffness (assumed: Fig. 2 is not given)',
         low=1.0, high=10.0,
     )
     contact_ratio: float = param(
         1.97, '', 'wave: contact ratio (paper: 1.97)', low=1.0, low_open=True, high=2.0, high_open=True,
     )
     transition: float = param(
-        0.005, '', 'wave: width of the smoothed contact switch, fraction of a mesh cycle',
+        0.02, '', 'wave: width of the smoothed contact switch, fraction of a mesh cycle (assumed)',
         low=0.0, low_open=True, high=0.25,
     )
     table_file: str = param('', 'text', 'table: CSV file, two columns (abscissa, stiffness in N/m)')
@@ -227,7 +227,7 @@ class IntegratorConfig:
     )
     time_step: float = param(5e-6, 's', 'fixed time step h', low=1e-9, high=1e-4)
     fallback_step: float = param(
-        2e-6, 's', 'exponential: longest RK4 substep where a mesh is separated', low=1e-9, high=1e-4
+        5e-7, 's', 'exponential: longest RK4 substep where a mesh is separated', low=1e-9, high=1e-4
     )
 
 

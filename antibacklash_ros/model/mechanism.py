@@ -23,7 +23,7 @@ from antibacklash_ros.model.stiffness import (
 )
 
 if TYPE_CHECKING:
-    from antibacklash_ros.config.schema import Config, MeshStiffnessConfig, PinionConfig
+    from antibacklash_ros.config.schema import Config, MeshStiffnessConfig
     from antibacklash_ros.model.stiffness import StiffnessModel
 
 MESHES = ('12', '13', '24', '34')
@@ -52,8 +52,9 @@ def disc_inertia(mass: float, outer_radius: float, bore_radius: float) -> float:
     return 0.5 * mass * (outer_radius**2 + bore_radius**2)
 
 
-def stiffness_model(mesh: MeshStiffnessConfig, pinion: PinionConfig, rack: bool) -> StiffnessModel:
+def stiffness_model(mesh: MeshStiffnessConfig, config: Config, rack: bool) -> StiffnessModel:
     """Build the stiffness model that a mesh's configuration names."""
+    pinion = config.pinion
     if mesh.model == 'constant':
         return ConstantStiffness(mesh.mean)
     if mesh.model == 'wave':
@@ -62,7 +63,7 @@ def stiffness_model(mesh: MeshStiffnessConfig, pinion: PinionConfig, rack: bool)
         return TableStiffness.from_csv(mesh.table_file, mesh.table_abscissa, pinion.teeth)
     from antibacklash_ros.model.geometry_adapter import geometry_stiffness
 
-    return geometry_stiffness(pinion, rack)
+    return geometry_stiffness(config, rack, smoothing=mesh.transition)
 
 
 @dataclass(frozen=True)
@@ -125,10 +126,10 @@ class Mechanism:
         radius = pin.pitch_radius
         inertia = pin.inertia or disc_inertia(pin.mass, radius, 0.5 * pin.bore_diameter)
         kinds = (config.stiffness.pinion_pinion, config.stiffness.rack_pinion)
-        models = [stiffness_model(kinds[i], pin, rack=bool(i)) for i in (0, 1)]
+        models = [stiffness_model(kinds[i], config, rack=bool(i)) for i in (0, 1)]
         samples = [kinds[i].samples for i in (0, 1)]
         for i, mesh in enumerate(kinds):
-            if mesh.model == 'wave':
+            if mesh.model in ('wave', 'geometry'):
                 samples[i] = max(samples[i], math.ceil(8.0 / mesh.transition))
         pp, rp = (PeriodicSpline.from_samples(models[i].sample(samples[i])) for i in (0, 1))
         k_pp, k_rp = pp.mean, rp.mean

@@ -134,7 +134,7 @@ class Simulator:
         speed: float = 0.0,
         position: float = 0.0,
         method: str = 'exponential',
-        fallback_step: float = 2e-6,
+        fallback_step: float = 5e-7,
     ) -> None:
         if not (math.isfinite(time_step) and time_step > 0):
             raise ValueError(f'time_step = {time_step!r}: must be a positive number of seconds')

@@ -1,0 +1,124 @@
+"""Physics of the core against closed forms, limit cases and conservation laws."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from antibacklash_ros.config import load_config
+from antibacklash_ros.model.mechanism import Mechanism
+from antibacklash_ros.model.simulator import Simulator
+
+R = 0.024  # pitch radius [m], Table 1
+KP, KR = 4.48e8, 5.68e8  # paper-implied mean stiffnesses [N/m], MODEL.md
+CONSTANT = ['stiffness.pinion_pinion.model=constant', 'stiffness.rack_pinion.model=constant']
+METHODS = ['exponential', 'rk4']
+
+
+def simulator(*overrides: str, method: str = 'exponential') -> Simulator:
+    """A simulator of the default configuration with overrides."""
+    return Simulator.from_config(load_config(overrides=[*overrides, f'integrator.method={method}']))
+
+
+@pytest.mark.parametrize('method', METHODS)
+@pytest.mark.parametrize('torque', [24.0, -10.0])
+def test_steady_state_matches_closed_form(method: str, torque: float) -> None:
+    """Constant stiffness, constant-speed load: x_ij = -+T/(2 R k) and TE (MODEL.md)."""
+    sim = simulator(*CONSTANT, 'damping.pinion_pinion_ratio=0.5', 'damping.rack_pinion_ratio=0.5',
+                    f'input.torque={torque}', 'preload.delta1=5e-6', method=method)
+    sim.advance(0.01)
+    snap = sim.snapshot()
+    expected = np.array([-1, 1, 0, 0]) * torque / (2 * R * KP) + np.array([0, 0, -1, 1]) * torque / (2 * R * KR)
+    np.testing.assert_allclose(snap.mesh, expected, rtol=1e-6, atol=1e-15)
+    assert snap.te == pytest.approx(-torque / (2 * R) * (1 / KP + 1 / KR), rel=1e-6)
+
+
+@pytest.mark.parametrize('method', METHODS)
+def test_rigid_teeth_give_zero_transmission_error(method: str) -> None:
+    """TE scales as 1/k: with k -> 1e12 N/m it vanishes (the mechanism's key property)."""
+    errors = []
+    for k in (1e10, 1e12):
+        sim = simulator(*CONSTANT, f'stiffness.pinion_pinion.mean={k}', f'stiffness.rack_pinion.mean={k}',
+                        'damping.pinion_pinion_ratio=0.5', 'damping.rack_pinion_ratio=0.5',
+                        'integrator.time_step=2e-7', 'integrator.fallback_step=1e-7', method=method)
+        sim.advance(0.002)
+        errors.append(sim.snapshot().te)
+    assert abs(errors[1]) < 1.01e-9  # 1 nm at 1e12 N/m: TE -> 0 as k -> infinity
+    assert errors[0] / errors[1] == pytest.approx(100.0, rel=1e-3)
+
+
+@pytest.mark.parametrize('method', METHODS)
+def test_zero_torque_with_force_balanced_preload_stays_at_rest(method: str) -> None:
+    """T = 0 and delta2 = delta1 k12/k24: all mesh coordinates stay zero."""
+    sim = simulator(*CONSTANT, 'input.torque=0', method=method)
+    traj = sim.run(0.01, 1e-4)
+    assert np.abs(traj.mesh).max() < 1e-15
+
+
+def test_paper_printed_preload_formula_is_not_at_rest() -> None:
+    """The paper's printed delta2 = delta1 k24/k12 leaves x != 0 at T = 0 (MODEL.md misprint)."""
+    sim = simulator(*CONSTANT, 'input.torque=0', 'preload.balance=paper')
+    traj = sim.run(0.005, 1e-4)
+    assert np.abs(traj.mesh).max() > 1e-7
+
+
+def energy(mech: Mechanism, sim: Simulator, traj) -> np.ndarray:
+    """Kinetic plus dead-zone potential energy [J] along a trajectory (constant stiffness)."""
+    inertia = np.array([*mech.inertias, mech.rack_mass])
+    kinetic = 0.5 * np.sum(inertia * traj.state[:, 4:] ** 2, axis=1)
+    zeta = mech.preloads(sim.delta1) + traj.mesh
+    b = np.array(mech.backlash)
+    f = np.where(zeta > 0, zeta, np.where(zeta > -b, 0.0, zeta + b))
+    return kinetic + 0.5 * np.sum(np.array(mech.mean_stiffness) * f**2, axis=1)
+
+
+@pytest.mark.parametrize('method', METHODS)
+@pytest.mark.parametrize('kick', [0.02, 20.0])
+def test_energy_is_conserved_without_damping(method: str, kick: float) -> None:
+    """No damping, constant stiffness, no load: energy is constant, also through separation."""
+    # The dead zone's kinks cost RK4 its order: the separating case needs finer steps.
+    step, sub = ('1e-6', '1e-7') if kick < 1 else ('1e-7', '2e-8')
+    sim = simulator(*CONSTANT, 'damping.pinion_pinion_ratio=0', 'damping.rack_pinion_ratio=0',
+                    'input.torque=0', 'load.mode=external', 'initial.speed=0', 'backlash.pinion_pinion=2e-6',
+                    'backlash.rack_pinion=2e-6', f'integrator.time_step={step}', f'integrator.fallback_step={sub}',
+                    method=method)
+    sim.y[5] += kick  # pinion 2 spins against the others [rad/s]
+    traj = sim.run(0.003, 1e-5)
+    e = energy(sim.mechanism, sim, traj)
+    if kick == 20.0:
+        assert (sim.mechanism.preloads(sim.delta1) + traj.mesh).min() < -2e-6  # through the dead zone
+    # Each contact switch inside a step costs an O(h^2) energy error: allow more when switching.
+    assert np.ptp(e) / e[0] < (1e-5 if kick < 1 else 1e-4)
+
+
+def test_symmetry_of_the_torque_sign() -> None:
+    """Reversing T mirrors the response in full contact: x(-T) = -x(T) about the preload."""
+    runs = [simulator('preload.delta1=6e-6', f'input.torque={t}').run(0.01, 1e-4) for t in (20.0, -20.0)]
+    np.testing.assert_allclose(runs[0].mesh, -runs[1].mesh, atol=1e-13)
+    np.testing.assert_allclose(runs[0].te, -runs[1].te, atol=1e-13)
+
+
+def test_chunked_advance_is_bit_identical() -> None:
+    """1 ms in one call equals the same time in chunks of odd sizes (what the node does)."""
+    whole = simulator('preload.delta1=1e-6')
+    whole.advance(0.003)
+    chunked = simulator('preload.delta1=1e-6')
+    rng = np.random.default_rng(1)
+    remaining = 0.003
+    while remaining > 1e-12:
+        dt = min(remaining, float(rng.uniform(1e-6, 3e-4)))
+        chunked.advance(dt)
+        remaining -= dt
+    assert chunked.steps == whole.steps
+    assert np.array_equal(chunked.y, whole.y)
+
+
+def test_rack_end_stop_holds_the_rack() -> None:
+    """With travel limits, the rack driven by a load stops near the end instead of running away."""
+    sim = simulator('load.mode=external', 'input.torque=0', 'load.force=200', 'initial.speed=0',
+                    'travel.limits=true', 'travel.maximum=0.001', 'damping.pinion_pinion_ratio=0.3',
+                    'damping.rack_pinion_ratio=0.3')
+    sim.advance(0.1)
+    x = sim.y[3]
+    assert 0.001 < x < 0.001 + 2 * 200 / 1e8 + 1e-6
+    assert abs(sim.y[7]) < 1e-3
