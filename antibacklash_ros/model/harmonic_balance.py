@@ -5,10 +5,15 @@ linear time-periodic system (MODEL.md, per body)::
 
     M q'' + P^T C P q' + P^T K(t) (delta + P q) = Q,     Q = [T, 0, 0, -T/R1]
 
-with ``K(t) = diag(k12, k13, k24, k34)`` evaluated along the rigid roll at
-constant speed: pinion 1 turns at Omega, every mesh runs at the mesh frequency
-``omega = Z1 Omega`` and the time origin is ``theta1 = 0``, so the phase of a
-mesh cycle is ``s = omega t / (2 pi) = Z1 theta1 / (2 pi)``. Both the response
+with ``K(t) = diag(k12, k13, k24, k34)``. All four meshes roll with the
+rigid-body coordinate r (``Mechanism.rigid_weights``, as the simulator does),
+which the mesh forces cannot accelerate under the constant-speed load: r moves
+at exactly ``R1 Omega``, every mesh runs at the mesh frequency
+``omega = Z1 Omega`` and the roll in mesh cycles is
+``s = r / p = omega t / (2 pi)`` (p the circular pitch; ``s = Z1 theta1 / (2 pi)``
+in rigid motion, time origin at ``r = 0``). The system is therefore exactly
+linear time-periodic while all meshes touch, and the full harmonic balance
+converges to the simulator's steady state as m grows. Both the response
 and the stiffness are expanded in harmonics of omega (Eq. 7)::
 
     x(t) = x0 + sum_n xa_n cos(n omega t) + xb_n sin(n omega t)          # Eq. 7a
@@ -45,10 +50,6 @@ Two ways of finding the coefficients are offered (:class:`HarmonicMethod`):
     solved in the 3 elastic coordinates ``q = V z`` with ``V^T M q_r = 0``
     (``q_r = [1/R1, 1/R2, 1/R3, 1]`` the rigid motion).
 
-The rolling of the stiffness with the elastic deflections (the roll of pinion 2
-is ``R1 theta1 / R2 + x12 / R2``) is neglected: a relative phase error of
-``Z x / (2 pi R)``, about 2e-4 of a mesh cycle at 1 µm.
-
 Minimum preload: in full contact x is linear in T and delta1,
 ``x(t) = x_T(t) + delta1 x_delta(t)``; no mesh separates while
 ``delta1 (d_ij + x_delta,ij(t)) + x_T,ij(t) >= 0`` with ``d = delta / delta1``, so
@@ -78,10 +79,6 @@ __all__ = [
     'stiffness_harmonics',
 ]
 
-_ROLL_PINION = (0, 0, 1, 2)
-"""The pinion whose roll angle sets the stiffness of meshes 12, 13, 24, 34."""
-
-
 class HarmonicMethod(str, Enum):
     """How the harmonic coefficients are found."""
 
@@ -95,7 +92,8 @@ class HarmonicMethod(str, Enum):
 class HarmonicResult:
     """Periodic full-contact response in harmonics of the mesh frequency (Eq. 7a).
 
-    Coefficients are for the mesh-cycle phase ``s = Z1 theta1 / (2 pi)``:
+    Coefficients are for the roll in mesh cycles ``s = r / p``
+    (``Mechanism.mesh_fraction(q)``; ``Z1 theta1 / (2 pi)`` in rigid motion):
     ``x(s) = x0 + sum_n xa[n-1] cos(2 pi n s) + xb[n-1] sin(2 pi n s)``.
 
     Attributes:
@@ -141,7 +139,7 @@ class HarmonicResult:
         """Evaluate x12, x13, x24, x34 at mesh-cycle phases ``s`` (Eq. 7a) [m].
 
         Args:
-            phase: ``s = Z1 theta1 / (2 pi)`` (any real; period 1).
+            phase: Roll in mesh cycles ``s = Mechanism.mesh_fraction(q)`` (period 1).
 
         Returns:
             Array (..., 4) [m].
@@ -166,8 +164,9 @@ def stiffness_harmonics(mech: Mechanism, count: int, samples: int | None = None)
     """Complex Fourier coefficients of each mesh's stiffness over a mesh cycle.
 
     ``k_ij(s) = sum_{l=-count}^{count} c_l e^{2 pi i l s}`` with ``c_{-l} = conj(c_l)``
-    and s the mesh-cycle phase of pinion 1's rigid roll, so that
-    ``K0 = c_0``, ``Ka_n = 2 Re c_n``, ``Kb_n = -2 Im c_n`` (Eq. 7b).
+    and s the roll in mesh cycles (``Mechanism.mesh_fraction``: all four meshes
+    roll with the rigid-body coordinate), so that ``K0 = c_0``,
+    ``Ka_n = 2 Re c_n``, ``Kb_n = -2 Im c_n`` (Eq. 7b).
 
     Args:
         mech: The mechanism (its splines and phases).
@@ -177,18 +176,7 @@ def stiffness_harmonics(mech: Mechanism, count: int, samples: int | None = None)
 
     Returns:
         Array (4, count + 1) of c_0..c_count [N/m].
-
-    Raises:
-        ValueError: When the meshes do not share one mesh frequency.
     """
-    r1, z1 = mech.radii[0], mech.teeth[0]
-    rates = []
-    for i in range(4):
-        j = _ROLL_PINION[i]
-        # Cycles of mesh i per cycle of mesh 12 along the rigid roll theta_j = R1 theta1 / R_j.
-        rates.append(mech.teeth[j] * r1 / (mech.radii[j] * z1))
-    if not np.allclose(rates, 1.0, rtol=1e-9, atol=0):
-        raise ValueError(f'mesh cycles per cycle of mesh 12 are {rates}: the meshes must share one frequency')
     cells = max(s.size for s in mech.splines)
     n = samples or max(16 * cells, 8 * count + 8, 1024)
     s = np.arange(n) / n
@@ -310,8 +298,7 @@ def harmonic_balance(
         The coefficients, amplitudes and the minimum preload.
 
     Raises:
-        ValueError: For a load mode other than constant speed, m < 0, or meshes
-            with different mesh frequencies.
+        ValueError: For a load mode other than constant speed or m < 0.
     """
     method = HarmonicMethod(method)
     if mech.load_mode != LoadMode.CONSTANT_SPEED:
