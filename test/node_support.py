@@ -1,0 +1,176 @@
+"""Helpers of the node tests: the twin in a child process and a probe node on real DDS.
+
+The twin runs as ``python -m antibacklash_ros.node.twin_node`` from the source
+tree with the environment of the test run (its isolated ROS domain, see
+``conftest.py``). The probe is an rclpy node in the test process, in a context
+of its own, that publishes commands, records outputs and calls services.
+Every wait polls with a timeout; nothing sleeps for a fixed time.
+"""
+
+from __future__ import annotations
+
+import collections
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+REPO = Path(__file__).resolve().parents[1]
+CONSTANT_STIFFNESS = (
+    '-p', 'stiffness.pinion_pinion.model:=constant',
+    '-p', 'stiffness.rack_pinion.model:=constant',
+)
+FAST = (
+    '-p', 'node.real_time_factor:=0',  # an integer for a double parameter, on purpose
+    '-p', 'node.publish_rate:=200.0',
+    '-p', 'node.diagnostics_period:=0.2',
+    '-p', 'node.status_period:=0.5',
+)
+R = 0.024
+K_PP = 4.48e8
+K_RP = 5.68e8
+_ids = itertools.count()
+
+
+def steady_te(torque: float) -> float:
+    """Closed-form steady DTE with constant stiffness in full contact (MODEL.md) [m]."""
+    return -torque / (2 * R) * (1 / K_PP + 1 / K_RP)
+
+
+class TwinProcess:
+    """The twin node in a child process.
+
+    Args:
+        ros_args: Arguments after ``--ros-args``.
+        log_path: File receiving the child's output.
+    """
+
+    def __init__(self, ros_args: tuple[str, ...] | list[str], log_path: Path) -> None:
+        self.log_path = log_path
+        self._log = open(log_path, 'wb')  # noqa: SIM115 - closed in stop()
+        cmd = [sys.executable, '-m', 'antibacklash_ros.node.twin_node', '--ros-args', *ros_args]
+        self.proc = subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ), stdout=self._log,
+                                     stderr=subprocess.STDOUT)
+
+    def log(self) -> str:
+        """Return what the child printed so far."""
+        return self.log_path.read_text(errors='replace')
+
+    def alive(self) -> bool:
+        """True while the child runs."""
+        return self.proc.poll() is None
+
+    def stop(self) -> int:
+        """Stop the child as Ctrl-C would, escalating to SIGTERM and SIGKILL; return its status."""
+        for sig, wait in ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            if self.proc.poll() is not None:
+                break
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self._log.close()
+        return self.proc.returncode
+
+
+class Recorder:
+    """Messages of one topic as they arrive (the last ``keep`` of them, and all stamps)."""
+
+    def __init__(self, keep: int = 50) -> None:
+        self.messages: collections.deque[Any] = collections.deque(maxlen=keep)
+        self.count = 0
+
+    def __call__(self, msg: Any) -> None:
+        self.messages.append(msg)
+        self.count += 1
+
+    @property
+    def last(self) -> Any:
+        """The latest message, or None."""
+        return self.messages[-1] if self.messages else None
+
+
+class Probe:
+    """An rclpy node of the test process in a context of its own."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(f'probe_{os.getpid()}_{next(_ids)}', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._publishers: dict[str, Any] = {}
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def record(self, msg_type: type, topic: str, keep: int = 50) -> Recorder:
+        """Subscribe to ``topic`` and return the recorder of its messages."""
+        recorder = Recorder(keep)
+        self.node.create_subscription(msg_type, topic, recorder, 50)
+        return recorder
+
+    def publish(self, msg_type: type, topic: str, msg: Any, wait_for: int = 1) -> None:
+        """Publish once, after waiting until ``wait_for`` subscribers are matched."""
+        if topic not in self._publishers:
+            self._publishers[topic] = self.node.create_publisher(msg_type, topic, 10)
+        pub = self._publishers[topic]
+        assert self.spin_until(lambda: pub.get_subscription_count() >= wait_for, 10.0), topic
+        pub.publish(msg)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``done()`` is true; return False on timeout."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def call(self, srv_type: type, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service and return its response (asserting it came in time)."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            assert self.spin_until(client.service_is_ready, timeout), f'no service {name}'
+            future = client.call_async(request)
+            assert self.spin_until(future.done, timeout), f'{name} did not answer'
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node: str, **values: Any) -> list[Any]:
+        """Set parameters of ``node`` (dotted names given with '__' for '.'); return the results."""
+        request = SetParameters.Request()
+        request.parameters = [Parameter(k.replace('__', '.'), value=v).to_parameter_msg()
+                              for k, v in values.items()]
+        return list(self.call(SetParameters, f'{node}/set_parameters', request).results)
+
+    def get_parameter(self, node: str, name: str) -> Any:
+        """Return a parameter value of ``node``."""
+        request = GetParameters.Request(names=[name])
+        (value,) = self.call(GetParameters, f'{node}/get_parameters', request).values
+        return Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
+
+    def wait_settled(self, dte: Recorder, target: float, rel: float, timeout: float = 20.0) -> bool:
+        """Wait until several successive DTE messages lie within ``rel`` of ``target``."""
+        def settled() -> bool:
+            recent = list(dte.messages)[-5:]
+            return len(recent) == 5 and all(abs(m.data - target) <= rel * abs(target) for m in recent)
+        return self.spin_until(settled, timeout)

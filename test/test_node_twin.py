@@ -1,0 +1,213 @@
+"""The twin node on real DDS: outputs, commands, parameters, services, bad input.
+
+One twin process (constant mesh stiffness, as fast as possible) serves the
+module; an autouse fixture returns it to its initial state between tests.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from node_support import CONSTANT_STIFFNESS, FAST, K_PP, K_RP, R, Probe, TwinProcess, steady_te
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Int8MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from antibacklash_ros.node.commands import JOINT_NAMES, MESH_NAMES
+
+NODE = '/antibacklash_twin'
+T0 = 24.0  # input.torque of the default configuration [N m]
+
+
+@pytest.fixture(scope='module')
+def twin(tmp_path_factory):
+    """The twin process and a probe recording its outputs."""
+    proc = TwinProcess([*CONSTANT_STIFFNESS, *FAST], tmp_path_factory.mktemp('twin') / 'twin.log')
+    probe = Probe()
+    rec = {
+        'joints': probe.record(JointState, '/joint_states', keep=200),
+        'mesh': probe.record(JointState, '/mesh_states'),
+        'contact': probe.record(Int8MultiArray, '/contact'),
+        'dte': probe.record(Float64, '/dte'),
+        'diag': probe.record(DiagnosticArray, '/diagnostics'),
+    }
+    try:
+        probe.spin_until(lambda: rec['joints'].count > 0 or not proc.alive(), 60.0)
+        assert rec['joints'].count > 0, proc.log()
+        yield proc, probe, rec
+    finally:
+        probe.close()
+        status = proc.stop()
+        assert status == 0, proc.log()
+
+
+@pytest.fixture(autouse=True)
+def initial_state(twin):
+    """Start each test from the initial state with the default commands, running."""
+    proc, probe, rec = twin
+    yield
+    assert proc.alive(), proc.log()
+    probe.call(SetBool, f'{NODE}/pause', SetBool.Request(data=False))
+    results = probe.set_parameters(NODE, input__torque=T0, preload__delta1=2e-6)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert probe.call(Trigger, f'{NODE}/reset', Trigger.Request()).success
+
+
+def status_of(rec) -> DiagnosticStatus | None:
+    """The twin's latest diagnostic status."""
+    msg = rec['diag'].last
+    if msg is None:
+        return None
+    return next(s for s in msg.status if s.name == f'{NODE}: simulation')
+
+
+def value(status: DiagnosticStatus, key: str) -> str:
+    return next(kv.value for kv in status.values if kv.key == key)
+
+
+def rejected_total(rec) -> int:
+    status = status_of(rec)
+    return -1 if status is None else int(value(status, 'rejected inputs total'))
+
+
+def test_outputs_are_well_formed(twin):
+    _, probe, rec = twin
+    start = rec['joints'].count
+    assert probe.spin_until(lambda: rec['joints'].count >= start + 30 and rec['contact'].count > 0
+                            and rec['mesh'].count > 0, 20.0)
+    joints = list(rec['joints'].messages)[-30:]
+    for msg in joints:
+        assert tuple(msg.name) == JOINT_NAMES
+        assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 4
+        assert all(math.isfinite(v) for v in [*msg.position, *msg.velocity, *msg.effort])
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in joints]
+    assert all(b > a for a, b in zip(stamps, stamps[1:])), 'stamps must increase'
+    last = joints[-1]
+    assert last.effort[0] == T0 and last.effort[1] == last.effort[2] == 0.0
+    assert last.effort[3] == pytest.approx(-T0 / R)  # constant-speed load F = -T/R
+    # Rigid motion in each pinion's kinematic sense: R1 theta1 = R2 theta2 = x (within the TE).
+    assert last.position[1] == pytest.approx(last.position[0], rel=1e-4)
+    assert last.position[3] == pytest.approx(R * last.position[0], rel=1e-4)
+    mesh = rec['mesh'].last
+    assert tuple(mesh.name) == MESH_NAMES and len(mesh.position) == len(mesh.effort) == 4
+    contact = rec['contact'].last
+    assert list(contact.data) == [1, 1, 1, 1] and contact.layout.dim[0].size == 4
+
+
+def test_torque_step_gives_the_closed_form_te(twin):
+    _, probe, rec = twin
+    probe.publish(Float64, '/torque', Float64(data=10.0))
+    assert probe.wait_settled(rec['dte'], steady_te(10.0), rel=0.01), rec['dte'].last
+    x12, x13, x24, x34 = rec['mesh'].last.position
+    assert x12 == pytest.approx(-10.0 / (2 * R * K_PP), rel=0.02)
+    assert x34 == pytest.approx(10.0 / (2 * R * K_RP), rel=0.02)
+    assert rec['joints'].last.effort[0] == 10.0
+
+
+def test_joint_command_efforts_drive_the_torque(twin):
+    _, probe, rec = twin
+    command = JointState(name=['pinion1_joint', 'rack_joint'], effort=[-12.0, 0.0])
+    probe.publish(JointState, '/joint_commands', command)
+    assert probe.wait_settled(rec['dte'], steady_te(-12.0), rel=0.01), rec['dte'].last
+
+
+def separated_te(torque: float, delta1: float) -> float:
+    """Steady DTE when the lightly loaded branch 1-2-rack has separated [m]."""
+    return -torque / R * (1 / K_PP + 1 / K_RP) + delta1 * (1 + K_PP / K_RP)
+
+
+@pytest.mark.parametrize('how', ['topic', 'parameter'])
+def test_preload_changes_take_effect(twin, how):
+    _, probe, rec = twin
+    assert probe.wait_settled(rec['dte'], steady_te(T0), rel=0.01)
+    delta1 = 0.5e-6  # below the static minimum T / (2 R k_pp) = 1.12 um: branch 1-2 separates
+    if how == 'topic':
+        probe.publish(Float64, '/preload', Float64(data=delta1))
+    else:
+        (result,) = probe.set_parameters(NODE, preload__delta1=delta1)
+        assert result.successful, result.reason
+        assert probe.get_parameter(NODE, 'preload.delta1') == delta1
+    assert probe.wait_settled(rec['dte'], separated_te(T0, delta1), rel=0.02), rec['dte'].last
+    assert probe.spin_until(lambda: list(rec['contact'].last.data)[1::2] == [1, 1]
+                            and 0 in list(rec['contact'].last.data)[0::2], 5.0)
+    assert probe.spin_until(lambda: 'separation' in status_of(rec).message, 5.0)
+
+
+BAD_COMMANDS = [
+    ('/torque', Float64(data=math.nan)),
+    ('/torque', Float64(data=math.inf)),
+    ('/torque', Float64(data=1e6)),
+    ('/preload', Float64(data=-1e-6)),
+    ('/preload', Float64(data=0.5)),
+    ('/rack_force', Float64(data=-math.inf)),
+    ('/joint_commands', JointState(name=['pinion1_joint'], effort=[math.nan])),
+    ('/joint_commands', JointState(name=['pinion1_joint', 'rack_joint'], effort=[1.0])),
+    ('/joint_commands', JointState(name=['other_joint'], effort=[1.0])),
+]
+
+
+@pytest.mark.parametrize(('topic', 'msg'), BAD_COMMANDS, ids=lambda v: str(v)[:40])
+def test_bad_commands_are_rejected_and_counted(twin, topic, msg):
+    proc, probe, rec = twin
+    assert probe.spin_until(lambda: rejected_total(rec) >= 0, 10.0)
+    before = rejected_total(rec)
+    probe.publish(type(msg), topic, msg)
+    assert probe.spin_until(lambda: rejected_total(rec) == before + 1, 10.0)
+    count = rec['joints'].count
+    assert probe.spin_until(lambda: rec['joints'].count > count + 5, 10.0)
+    assert proc.alive()
+    last = rec['joints'].last
+    assert last.effort[0] == T0 and all(math.isfinite(v) for v in last.position)
+    assert rec['dte'].last.data == pytest.approx(steady_te(T0), rel=0.01)
+    assert 'rejected' in proc.log()
+
+
+@pytest.mark.parametrize(('values', 'expected'), [
+    ({'preload__delta1': -1e-6}, 'preload.delta1'),
+    ({'input__max_torque': 0.0}, 'input.max_torque'),
+    ({'input__torque': 2000.0}, 'input.torque'),
+    ({'load__mode': 'sideways'}, 'load.mode'),
+    ({'integrator__time_step': 1e-6}, 'read-only'),
+    ({'pinion__teeth': 30}, 'read-only'),
+    ({'preload__delta1': 'tight'}, 'type'),
+])
+def test_invalid_parameters_are_rejected_with_a_reason(twin, values, expected):
+    _, probe, rec = twin
+    (result,) = probe.set_parameters(NODE, **values)
+    assert not result.successful
+    assert expected in result.reason
+    assert probe.get_parameter(NODE, 'preload.delta1') == 2e-6
+
+
+def test_integer_and_text_values_of_double_parameters_are_accepted(twin):
+    _, probe, _ = twin
+    results = probe.set_parameters(NODE, node__real_time_factor=0, preload__delta1='2.5e-6')
+    assert [r.successful for r in results] == [True, True], [r.reason for r in results]
+    assert probe.get_parameter(NODE, 'preload.delta1') == 2.5e-6
+
+
+def test_reset_returns_to_the_initial_state(twin):
+    _, probe, rec = twin
+    probe.publish(Float64, '/torque', Float64(data=10.0))
+    assert probe.spin_until(lambda: rec['joints'].last.position[3] > 0.05, 20.0)
+    before = rec['joints'].last
+    response = probe.call(Trigger, f'{NODE}/reset', Trigger.Request())
+    assert response.success
+    assert probe.spin_until(lambda: rec['joints'].last.position[3] < 0.01, 5.0)
+    after = rec['joints'].last
+    stamp = lambda m: m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec  # noqa: E731
+    assert stamp(after) > stamp(before)
+    assert after.effort[0] == T0  # the command of the input.torque parameter again
+
+
+def test_pause_and_resume(twin):
+    _, probe, rec = twin
+    assert probe.call(SetBool, f'{NODE}/pause', SetBool.Request(data=True)).message == 'paused'
+    assert probe.spin_until(lambda: status_of(rec).message == 'paused', 5.0)
+    count, diag = rec['joints'].count, rec['diag'].count
+    assert probe.spin_until(lambda: rec['diag'].count >= diag + 2, 5.0)
+    assert rec['joints'].count == count
+    assert probe.call(SetBool, f'{NODE}/pause', SetBool.Request(data=False)).message == 'running'
+    assert probe.spin_until(lambda: rec['joints'].count > count + 5, 5.0)
