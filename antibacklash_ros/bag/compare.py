@@ -7,9 +7,9 @@ Both sides are put on one time axis, simulated time since the replay origin:
   :attr:`~antibacklash_ros.bag.reader.BagContents.clock_offset`); the replayed
   positions are interpolated linearly at these times (exact when both sides
   sample the same grid, as the node and the replay do at ``node.publish_rate``);
-* recorded ``dte`` (Float64 has no header) by its bag time; it is matched to
-  the nearest replayed sample, so transport delays shorter than half an output
-  period do not count.
+* ``dte`` (Float64 has no header) by the header stamp of the joint state of the
+  same tick (the one recorded last at or before it), else by its bag time; it
+  is matched to the nearest replayed sample.
 
 For each signal the maximum and RMS absolute errors are checked against
 tolerances; the comparison passes when every signal is within both.
@@ -166,6 +166,22 @@ def _stamp_shift(bag: BagContents) -> int:
     return offset if offset is not None and offset > CLOCK_OFFSET_THRESHOLD else 0
 
 
+def _dte_times(bag: BagContents) -> np.ndarray:
+    """Times of the DTE samples on the bag clock [s]: the stamp of their tick.
+
+    Float64 has no header; the node publishes the joint states and the DTE of a
+    tick together, joint states first, so a DTE sample takes the header stamp of
+    the joint state recorded last at or before it (its bag time if there is none).
+    """
+    dte = bag.dte.times
+    js = bag.joint_states
+    if js is None or not len(js):
+        return dte / 1e9
+    i = np.searchsorted(js.times, dte, side='right') - 1
+    stamps = js.stamps + _stamp_shift(bag)
+    return np.where(i >= 0, stamps[np.maximum(i, 0)], dte) / 1e9
+
+
 def _errors(name: str, unit: str, t: np.ndarray, rec: np.ndarray, rep: np.ndarray,
             tol: Tolerance) -> tuple[SignalError, Aligned]:
     err = np.abs(rec - rep)
@@ -224,14 +240,14 @@ def compare(
         signals.append(s)
         aligned.append(a)
     if recorded.dte is not None and len(recorded.dte) and replayed.dte is not None and len(replayed.dte):
-        td_rep = (replayed.dte.times - rep_zero) / 1e9
-        td_rec = (recorded.dte.times - origin) / 1e9
+        td_rep = _dte_times(replayed) - rep_zero / 1e9
+        td_rec = _dte_times(recorded) - origin / 1e9
         half = 0.5 * float(np.median(np.diff(td_rep))) if td_rep.size > 1 else 0.0
         keep = (td_rec >= td_rep[0] - half) & (td_rec <= td_rep[-1] + half)
         if keep.any():
-            idx = np.clip(np.searchsorted(td_rep, td_rec[keep]), 1, td_rep.size - 1) if td_rep.size > 1 \
-                else np.zeros(int(keep.sum()), dtype=int)
+            idx = np.zeros(int(keep.sum()), dtype=int)
             if td_rep.size > 1:
+                idx = np.clip(np.searchsorted(td_rep, td_rec[keep]), 1, td_rep.size - 1)
                 left = td_rec[keep] - td_rep[idx - 1] <= td_rep[idx] - td_rec[keep]
                 idx = np.where(left, idx - 1, idx)
             s, a = _errors('dte', 'm', td_rec[keep], recorded.dte.values[keep],

@@ -168,9 +168,9 @@ class CommandTiming(str, enum.Enum):
     RECORDED = 'recorded'
     """At the bag time at which it was recorded."""
     TICKS = 'ticks'
-    """At the simulated time of the last recorded joint state that reached the bag before
-    it: the tick boundary at which the node applied it (the node applies commands
-    received between two ticks from the end of the earlier tick)."""
+    """At the last recorded joint-state stamp at or before its time: the tick boundary at
+    which the node applied it (a command received between two ticks acts from the end
+    of the earlier tick, and is seen in the effort of the next joint state)."""
 
 
 def sample_times(contents: BagContents, origin: int, mode: SampleTimes, rate: float,
@@ -208,10 +208,10 @@ def retime_commands(contents: BagContents, timing: CommandTiming) -> list[Comman
     js = contents.joint_states
     if js is None or not len(js):
         raise BagError(f'{contents.path}: --command-timing ticks needs recorded joint states')
-    ticks = js.stamps + stamp_shift(contents)
+    ticks = np.sort(js.stamps + stamp_shift(contents))
     out = []
     for cmd in commands:
-        i = int(np.searchsorted(js.times, cmd.timestamp, side='left')) - 1
+        i = int(np.searchsorted(ticks, cmd.timestamp, side='right')) - 1
         out.append(dataclasses.replace(cmd, timestamp=int(ticks[i])) if i >= 0 else cmd)
     return out
 

@@ -196,3 +196,40 @@ def run_record(args: argparse.Namespace) -> int:
     counts = ', '.join(f'{topic} {n}' for topic, n in result.counts.items())
     print(f'{result.path}: {result.messages} messages over {result.duration:.3f} s ({counts})')
     return 0
+
+
+def add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--scenario FILE``, ``--bag OUT`` and ``--storage`` (for ``antibacklash simulate``)."""
+    parser.add_argument('--scenario', metavar='FILE',
+                        help='torque/preload/rack-force profiles against time (YAML, SI units)')
+    parser.add_argument('--bag', metavar='OUT', help='write the run (commands and outputs) as a rosbag2 bag; '
+                        'needs --scenario')
+    parser.add_argument('--storage', choices=[s.value for s in Storage], default='sqlite3',
+                        help='storage of --bag (default sqlite3)')
+
+
+def run_scenario_bag(args: argparse.Namespace, config: Config) -> int:
+    """Run ``--scenario`` and write ``--bag``; print one line. Returns 0.
+
+    Raises:
+        CliError: Without ``--scenario`` or ``--bag``, or for a bad target.
+        ScenarioError: For a bad scenario file (a ValueError: exit 2).
+    """
+    from antibacklash_ros.bag.run import simulate_to_bag
+    from antibacklash_ros.bag.scenario import load_scenario
+
+    if not args.scenario or not args.bag:
+        raise CliError('--bag needs --scenario FILE (and the other way round)')
+    scenario = load_scenario(args.scenario)
+    progress = Progress(f'simulating {args.scenario}')
+    try:
+        result = simulate_to_bag(scenario, args.bag, config, BagTopics.from_config(config),
+                                 storage=Storage(args.storage), progress=progress)
+    except (BagError, DivergedError) as err:
+        raise CliError(str(err)) from None
+    finally:
+        progress.done()
+    s = result.summary
+    print(f'{result.path}: {s.samples} samples over {s.simulated:.6g} s simulated, {s.commands} commands '
+          f'({result.storage.value})')
+    return 0
