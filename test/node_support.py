@@ -32,6 +32,9 @@ REPO = Path(__file__).resolve().parents[1]
 CONSTANT_STIFFNESS = (
     '-p', 'stiffness.pinion_pinion.model:=constant',
     '-p', 'stiffness.rack_pinion.model:=constant',
+    # RK4 starts at once; the exponential method tabulates its steps first (seconds). The steady
+    # states checked here are the same for both.
+    '-p', 'integrator.method:=rk4',
 )
 FAST = (
     '-p', 'node.real_time_factor:=0',  # an integer for a double parameter, on purpose

@@ -27,6 +27,7 @@ def setup():
     twin = AntibacklashTwin(context=probe.context, namespace=NS, parameter_overrides=[
         Parameter('stiffness.pinion_pinion.model', value='constant'),
         Parameter('stiffness.rack_pinion.model', value='constant'),
+        Parameter('integrator.method', value='rk4'),
         Parameter('node.publish_rate', value=200.0),
         Parameter('node.diagnostics_period', value=0.1),
         Parameter('node.status_period', value=0.0),

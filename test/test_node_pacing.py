@@ -1,0 +1,158 @@
+"""The node's ROS-free helpers: real-time pacing (fake clock), command checks, parameter descriptors."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from antibacklash_ros.config import field_info, iter_fields
+from antibacklash_ros.node.commands import (
+    CommandError,
+    CommandLimits,
+    check_preload,
+    check_rack_force,
+    check_torque,
+    parse_joint_command,
+)
+from antibacklash_ros.node.pacing import Pacer
+from antibacklash_ros.node.parameters import coerce, descriptor
+
+LIMITS = CommandLimits(max_torque=1000.0, max_preload=1e-4, max_rack_force=1e5)
+
+
+class FakeClock:
+    """A steady clock the test moves by hand; integrating may take time too."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def make(real_time_factor: float = 1.0, period: float = 1e-3, backlog: float = 0.05):
+    clock = FakeClock()
+    pacer = Pacer(period, real_time_factor, backlog, clock=clock)
+    pacer.start()
+    return clock, pacer
+
+
+@pytest.mark.parametrize('factor', [0.5, 1.0, 3.0])
+def test_a_tick_integrates_the_elapsed_time_times_the_factor(factor):
+    clock, pacer = make(factor)
+    done = []
+    for interval in (1e-3, 1.3e-3, 0.7e-3, 2e-3):
+        clock.now += interval
+        pacer.tick(done.append)
+    assert sum(done) == pytest.approx(5e-3 * factor)
+    assert pacer.total_overruns == 0
+
+
+def test_a_late_tick_catches_up_at_most_the_backlog_and_counts_an_overrun():
+    clock, pacer = make(backlog=0.05)
+    done = []
+    clock.now += 0.2
+    pacer.tick(done.append)
+    assert done == [0.05]
+    assert pacer.total_overruns == 1
+    assert pacer.total_dropped == pytest.approx(0.15)
+    window = pacer.window()
+    assert window.overruns == 1 and window.sim_time == pytest.approx(0.05)
+
+
+def test_a_restart_owes_nothing_for_the_pause():
+    clock, pacer = make()
+    clock.now += 10.0
+    pacer.start()
+    clock.now += 1e-3
+    assert pacer.tick(lambda d: None) == pytest.approx(1e-3)
+    assert pacer.total_overruns == 0
+
+
+def test_as_fast_as_possible_fills_the_tick_budget_in_period_chunks():
+    clock, pacer = make(real_time_factor=0.0, period=1e-3, backlog=0.05)
+
+    def advance(duration):  # each chunk of simulated time costs 0.25 ms of wall time
+        clock.now += 0.25e-3
+        chunks.append(duration)
+
+    chunks = []
+    pacer.tick(advance)
+    assert chunks == [1e-3] * 4  # 0.8 of the period spent
+    assert pacer.total_overruns == 0
+
+
+def test_as_fast_as_possible_stops_at_the_backlog():
+    clock, pacer = make(real_time_factor=0.0, period=1e-3, backlog=2.5e-3)
+    chunks = []
+    pacer.tick(chunks.append)  # integrating takes no time on this clock
+    assert sum(chunks) == pytest.approx(2.5e-3)
+
+
+def test_window_reports_rate_jitter_and_achieved_factor():
+    clock, pacer = make()
+    for interval in (1e-3, 1e-3, 3e-3, 1e-3):
+        clock.now += interval
+        pacer.tick(lambda d: None)
+    window = pacer.window()
+    assert window.ticks == 4
+    assert window.mean_interval == pytest.approx(1.5e-3)
+    assert window.max_interval == pytest.approx(3e-3)
+    assert window.jitter == pytest.approx(math.sqrt(0.75) * 1e-3)
+    assert window.real_time_factor == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(('check', 'value'), [
+    (check_torque, math.nan), (check_torque, math.inf), (check_torque, -1001.0),
+    (check_preload, -1e-9), (check_preload, 2e-4), (check_preload, math.nan),
+    (check_rack_force, 1e6), (check_rack_force, -math.inf),
+])
+def test_bad_commands_raise(check, value):
+    with pytest.raises(CommandError):
+        check(value, LIMITS)
+
+
+@pytest.mark.parametrize(('check', 'value'), [
+    (check_torque, -1000.0), (check_preload, 0.0), (check_preload, 1e-4), (check_rack_force, 5e4),
+])
+def test_commands_within_bounds_pass(check, value):
+    assert check(value, LIMITS) == value
+
+
+def test_joint_command_efforts():
+    cmd = parse_joint_command(['rack_joint', 'pinion2_joint', 'pinion1_joint'], [5.0, 1.0, -3.0], LIMITS)
+    assert (cmd.torque, cmd.rack_force) == (-3.0, 5.0)
+    assert parse_joint_command(['pinion1_joint'], [2.0], LIMITS).rack_force is None
+
+
+@pytest.mark.parametrize(('names', 'efforts'), [
+    (['pinion1_joint'], []),
+    (['pinion1_joint', 'pinion1_joint'], [1.0, 2.0]),
+    (['pinion2_joint'], [1.0]),
+    (['pinion1_joint'], [math.nan]),
+])
+def test_bad_joint_commands_raise(names, efforts):
+    with pytest.raises(CommandError):
+        parse_joint_command(names, efforts, LIMITS)
+
+
+def test_every_field_has_a_descriptor_with_its_unit_and_range():
+    for info in iter_fields():
+        desc = descriptor(info)
+        assert desc.description and desc.read_only == (not info.spec.runtime)
+        if info.spec.unit not in ('', 'bool', 'text'):
+            assert f'[{info.spec.unit}]' in desc.description
+        if info.kind is float and info.spec.low is not None and info.spec.high is not None:
+            assert desc.floating_point_range[0].from_value == info.spec.low
+
+
+@pytest.mark.parametrize(('name', 'raw', 'expected'), [
+    ('node.real_time_factor', 0, 0.0),
+    ('preload.delta1', '1.5e-6', 1.5e-6),
+    ('preload.delta1', 'tight', 'tight'),
+    ('pinion.teeth', 24, 24),
+])
+def test_coercion_of_parameter_values(name, raw, expected):
+    value = coerce(field_info(name), raw)
+    assert value == expected and type(value) is type(expected)
