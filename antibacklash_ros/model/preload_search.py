@@ -1,7 +1,8 @@
 """Minimum preload from full nonlinear simulations, by bisection.
 
-A mesh separates when ``delta_ij + x_ij < 0`` at some integration step (its
-flanks leave contact and the dead zone of Eq. 5 is entered). The simulator keeps
+A mesh separates when ``delta_ij + x_ij < 0`` at the end of some integration
+step: its flanks leave contact and the dead zone of Eq. 5 is entered (gaps
+down to -1 pm, :data:`CONTACT_SLACK`, count as contact: rounding). The simulator keeps
 the running minimum of ``delta_ij + x_ij`` over every step (``Simulator.min_gap``),
 so a run answers "does this preload separate?" without recording anything.
 
@@ -48,6 +49,11 @@ __all__ = [
     'separation_gap',
     'simulator_for',
 ]
+
+CONTACT_SLACK = 1e-12
+"""A gap above -1 pm still counts as contact [m]: x_ij is a difference of body
+positions that grow to metres, whose rounding (~1e-16 m per metre) must not
+count as separation (e.g. at zero torque and zero preload)."""
 
 _MAX_GROWTH = 40
 """Times the upper bound grows by 1.5 before the search gives up."""
@@ -212,7 +218,7 @@ def min_preload_search(
         gap = separation_gap(sim, torque, delta1, duration, settle)
         runs += 1
         gaps[delta1] = gap
-        return bool(np.min(gap) < 0.0)
+        return bool(np.min(gap) < -CONTACT_SLACK)
 
     def report(remaining: int) -> None:
         if progress is not None:
