@@ -50,6 +50,14 @@ Two ways of finding the coefficients are offered (:class:`HarmonicMethod`):
     solved in the 3 elastic coordinates ``q = V z`` with ``V^T M q_r = 0``
     (``q_r = [1/R1, 1/R2, 1/R3, 1]`` the rigid motion).
 
+What the difference amounts to: with equal stiffness shapes ``k = k̄ s(t)`` at low
+speed the exact quasi-static need is ``static / s_min`` (all four forces share
+``k̄p delta1 s(t)``), while Eq. 8's first order gives ``static (2 - s_min)``, less;
+and the paper's m = 2 sees little of a stiffness that switches within a few
+per cent of a cycle. Inertia matters once harmonics of omega reach the elastic
+modes (10-19 kHz, i.e. harmonics 25-50 at 1000 rpm): ``full`` needs m of 64-128
+there, ``paper`` cannot see it at all.
+
 Minimum preload: in full contact x is linear in T and delta1,
 ``x(t) = x_T(t) + delta1 x_delta(t)``; no mesh separates while
 ``delta1 (d_ij + x_delta,ij(t)) + x_T,ij(t) >= 0`` with ``d = delta / delta1``, so
@@ -76,6 +84,7 @@ __all__ = [
     'HarmonicMethod',
     'HarmonicResult',
     'harmonic_balance',
+    'natural_frequencies',
     'stiffness_harmonics',
 ]
 
