@@ -149,8 +149,8 @@ def test_divergence_leaves_nothing(tmp_path, capsys):
     status = main(['bag', 'replay', str(DATA / 'offline_mcap'), '--out', str(tmp_path / 'out'),
                    '--config', str(GOLDEN_CONFIG), '--set', 'integrator.method=rk4',
                    '--set', 'integrator.time_step=1e-4', '--set', 'simulation.output_interval=1e-4'])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and 'non-finite' in err and '\n' not in err
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after any progress line
+    assert status == 2 and last.startswith('antibacklash bag: error:') and 'non-finite' in last
     assert list(tmp_path.iterdir()) == []
 
 
