@@ -46,7 +46,9 @@ P_CSTOP = 31  # [N s/m]
 P_DRATIO = 32  # delta2 / delta1
 P_W = 33  # rigid-body coordinate weights for theta1..3, x
 P_INVP = 37  # 1 / circular pitch [1/m]
-P_SIZE = 38
+P_VREF = 38  # rigid-body speed for which the rolling table holds [m/s]
+P_N = 39  # rigid-body motion per metre of r: 1/R1, 1/R2, 1/R3, 1
+P_SIZE = 43
 
 RECORD_WIDTH = 12
 """Columns of a recorded row: y (8) then the mesh forces F12, F13, F24, F34 [N]."""
@@ -79,6 +81,7 @@ def pack(mech: Mechanism) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     p[P_DRATIO] = mech.preload_ratio
     p[P_W : P_W + 4] = mech.rigid_weights
     p[P_INVP] = 1.0 / mech.circular_pitch
+    p[P_N : P_N + 4] = (1.0 / mech.radii[0], 1.0 / mech.radii[1], 1.0 / mech.radii[2], 1.0)
     sizes = np.array([s.size for s in mech.splines], dtype=np.int64)
     coef = np.zeros((4, int(sizes.max()), 4))
     for i, spline in enumerate(mech.splines):
@@ -252,31 +255,69 @@ COMPOSITION = (
 make a fourth-order step (H. Yoshida, Phys. Lett. A 150, 1990)."""
 
 
-@njit(cache=True, error_model='numpy')
+TABLE_WIDTH = 88
+"""Entries of one tabulated step: the columns of [Phi | Gamma] (8 x (8 + 3)),
+column-major, so that the eight rows accumulate side by side."""
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'})
 def _exponential_substep(
-    phi: np.ndarray, gamma: np.ndarray, table: int, cells: int, dt: float, wq: np.ndarray,
-    inv_pitch: float, y: np.ndarray, tmp: np.ndarray, tq: float, fr: float, d1: float,
+    tables: np.ndarray, table: int, cells: int, dt: float, wq: np.ndarray, nq: np.ndarray,
+    inv_pitch: float, z: np.ndarray,
 ) -> None:
-    """One exponential midpoint step of ``dt`` from ``y`` in place, with table ``table``."""
-    half = 0.5 * dt
-    u = (wq[0] * (y[0] + half * y[4]) + wq[1] * (y[1] + half * y[5])
-         + wq[2] * (y[2] + half * y[6]) + wq[3] * (y[3] + half * y[7])) * inv_pitch
+    """One tabulated step in place on ``z = [y, T, F_rack, delta1]``.
+
+    The table row is taken at the roll of the mid-step (``dt / 2`` ahead at the
+    current speed) and interpolated linearly between its two neighbours. The
+    rigid-body displacement ``n r`` is taken out of the positions before the
+    product and put back after (the step leaves it unchanged), so that rounding
+    scales with the mesh deflections and not with the distance travelled.
+    """
+    rigid = wq[0] * z[0] + wq[1] * z[1] + wq[2] * z[2] + wq[3] * z[3]
+    speed = wq[0] * z[4] + wq[1] * z[5] + wq[2] * z[6] + wq[3] * z[7]
+    for i in range(4):
+        z[i] -= nq[i] * rigid
+    u = (rigid + 0.5 * dt * speed) * inv_pitch
     s = (u - math.floor(u)) * cells
     j = int(s)
     if j >= cells:
         j = cells - 1
     a = s - j
-    b = 1.0 - a
-    for r in range(8):
-        acc0 = gamma[table, j, r, 0] * tq + gamma[table, j, r, 1] * fr + gamma[table, j, r, 2] * d1
-        acc1 = (gamma[table, j + 1, r, 0] * tq + gamma[table, j + 1, r, 1] * fr
-                + gamma[table, j + 1, r, 2] * d1)
-        for c in range(8):
-            acc0 += phi[table, j, r, c] * y[c]
-            acc1 += phi[table, j + 1, r, c] * y[c]
-        tmp[r] = b * acc0 + a * acc1
-    for r in range(8):
-        y[r] = tmp[r]
+    lo = tables[table, j]
+    hi = tables[table, j + 1]
+    # Two partial sums per row halve the dependency chain of the products.
+    e0 = e1 = e2 = e3 = e4 = e5 = e6 = e7 = 0.0
+    o0 = o1 = o2 = o3 = o4 = o5 = o6 = o7 = 0.0
+    for c in range(0, 11, 2):
+        zc = z[c]
+        k = 8 * c
+        e0 += (lo[k] + a * (hi[k] - lo[k])) * zc
+        e1 += (lo[k + 1] + a * (hi[k + 1] - lo[k + 1])) * zc
+        e2 += (lo[k + 2] + a * (hi[k + 2] - lo[k + 2])) * zc
+        e3 += (lo[k + 3] + a * (hi[k + 3] - lo[k + 3])) * zc
+        e4 += (lo[k + 4] + a * (hi[k + 4] - lo[k + 4])) * zc
+        e5 += (lo[k + 5] + a * (hi[k + 5] - lo[k + 5])) * zc
+        e6 += (lo[k + 6] + a * (hi[k + 6] - lo[k + 6])) * zc
+        e7 += (lo[k + 7] + a * (hi[k + 7] - lo[k + 7])) * zc
+    for c in range(1, 11, 2):
+        zc = z[c]
+        k = 8 * c
+        o0 += (lo[k] + a * (hi[k] - lo[k])) * zc
+        o1 += (lo[k + 1] + a * (hi[k + 1] - lo[k + 1])) * zc
+        o2 += (lo[k + 2] + a * (hi[k + 2] - lo[k + 2])) * zc
+        o3 += (lo[k + 3] + a * (hi[k + 3] - lo[k + 3])) * zc
+        o4 += (lo[k + 4] + a * (hi[k + 4] - lo[k + 4])) * zc
+        o5 += (lo[k + 5] + a * (hi[k + 5] - lo[k + 5])) * zc
+        o6 += (lo[k + 6] + a * (hi[k + 6] - lo[k + 6])) * zc
+        o7 += (lo[k + 7] + a * (hi[k + 7] - lo[k + 7])) * zc
+    z[0] = e0 + o0 + nq[0] * rigid
+    z[1] = e1 + o1 + nq[1] * rigid
+    z[2] = e2 + o2 + nq[2] * rigid
+    z[3] = e3 + o3 + nq[3] * rigid
+    z[4] = e4 + o4
+    z[5] = e5 + o5
+    z[6] = e6 + o6
+    z[7] = e7 + o7
 
 
 @njit(cache=True, error_model='numpy')
@@ -290,13 +331,13 @@ def run(
     p: np.ndarray,
     coef: np.ndarray,
     sizes: np.ndarray,
-    phi: np.ndarray,
-    gamma: np.ndarray,
+    tables: np.ndarray,
     n_sub: int,
     record_every: int,
     first_record: int,
     out: np.ndarray,
     min_gap: np.ndarray,
+    counts: np.ndarray,
 ) -> int:
     """Advance ``y`` in place by ``n_steps`` fixed steps of ``h`` seconds.
 
@@ -314,14 +355,15 @@ def run(
         p: Parameter vector from :func:`pack`.
         coef: Stiffness coefficients from :func:`pack`.
         sizes: Spline cells per mesh from :func:`pack`.
-        phi: Exponential step matrices (2, G + 1, 8, 8) over a mesh cycle for the
-            steps COMPOSITION[0] h and COMPOSITION[1] h, or (2, 0, 8, 8).
-        gamma: Their input matrices (2, G + 1, 8, 3) for (T, F_rack, delta1).
+        tables: Exponential steps [Phi | Gamma] (3, G + 1, TABLE_WIDTH) over a mesh
+            cycle: frozen stiffness for COMPOSITION[0] h and COMPOSITION[1] h, and
+            the rolling step of h at the speed P_VREF; or (3, 0, 88) for RK4 only.
         n_sub: RK4 substeps per step where the exponential step does not apply.
         record_every: Record a row after every this many steps (0: never).
         first_record: Steps (1-based, within this call) after which the first row is recorded.
         out: Rows (n_rows, 12): y then F, written for each record.
         min_gap: (4,) running minimum of delta_ij + x_ij at the step ends [m], updated.
+        counts: (2,) int64: exponential steps and RK4-substepped steps taken, updated.
 
     Returns:
         Steps taken; fewer than ``n_steps`` only when the state went non-finite
@@ -331,12 +373,16 @@ def run(
     n_rows = out.shape[0]
     r1, r2, r3 = p[P_R], p[P_R + 1], p[P_R + 2]
     ratio = p[P_DRATIO]
-    cells = phi.shape[1] - 1
+    cells = tables.shape[1] - 1
     wq = p[P_W : P_W + 4]
+    nq = p[P_N : P_N + 4]
     inv_pitch = p[P_INVP]
     h_sub = h / n_sub
     new = np.empty(8)
-    tmp = np.empty(8)
+    z = np.empty(11)
+    c_outer = COMPOSITION[0] * h
+    c_inner = COMPOSITION[1] * h
+    vref = p[P_VREF]
     g0, g1, g2, g3 = min_gap[0], min_gap[1], min_gap[2], min_gap[3]
     done = n_steps
     for step in range(n_steps):
@@ -346,14 +392,34 @@ def run(
         d2 = d1 * ratio
         exact = False
         if cells > 0 and _in_linear_regime(p, y, d1, 2.0 * abs(y[7]) * h + 1e-9):
-            # Fourth-order composition of exponential midpoint steps (exponential.py).
             for r in range(8):
-                new[r] = y[r]
-            for stage in range(3):
-                _exponential_substep(phi, gamma, 0 if stage != 1 else 1, cells, COMPOSITION[stage] * h,
-                                     wq, inv_pitch, new, tmp, tq, fr, d1)
-            exact = _in_linear_regime(p, new, d1, 0.0)
-        if not exact:
+                z[r] = y[r]
+            z[8], z[9], z[10] = tq, fr, d1
+            speed = wq[0] * y[4] + wq[1] * y[5] + wq[2] * y[6] + wq[3] * y[7]
+            if p[P_LOAD] < 0.5:
+                # Constant speed: one exact step of the time-periodic system, valid
+                # at the speed the table was built for (the rigid speed is invariant).
+                if abs(speed - vref) <= 1e-6 * (1.0 + abs(vref)):
+                    _exponential_substep(tables, 2, cells, 0.0, wq, nq, inv_pitch, z)
+                    # Keep the invariant rigid speed exactly (rounding would make it drift).
+                    drift = vref - (wq[0] * z[4] + wq[1] * z[5] + wq[2] * z[6] + wq[3] * z[7])
+                    for i in range(4):
+                        z[4 + i] += nq[i] * drift
+                    exact = True
+            else:
+                # Fourth-order composition of exponential midpoint steps.
+                _exponential_substep(tables, 0, cells, c_outer, wq, nq, inv_pitch, z)
+                _exponential_substep(tables, 1, cells, c_inner, wq, nq, inv_pitch, z)
+                _exponential_substep(tables, 0, cells, c_outer, wq, nq, inv_pitch, z)
+                exact = True
+            if exact:
+                for r in range(8):
+                    new[r] = z[r]
+                exact = _in_linear_regime(p, new, d1, 0.0)
+        if exact:
+            counts[0] += 1
+        else:
+            counts[1] += 1
             q1, q2, q3, q4, w1, w2, w3, w4 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
             for _ in range(n_sub):
                 q1, q2, q3, q4, w1, w2, w3, w4 = _rk4(

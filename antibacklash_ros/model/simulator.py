@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from antibacklash_ros.model import kernel
-from antibacklash_ros.model.exponential import exponential_tables
-from antibacklash_ros.model.mechanism import Mechanism
+from antibacklash_ros.model.exponential import frozen_step_table, rolling_step_table
+from antibacklash_ros.model.mechanism import LoadMode, Mechanism
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
 STATE_SIZE = 8
 """y = [theta1, theta2, theta3, x, omega1, omega2, omega3, v] in rad, m, rad/s, m/s."""
 
-EXPONENTIAL_CELLS = 8192
+EXPONENTIAL_CELLS = 4096
 """Rolls per mesh cycle at which the exponential step is tabulated; linear
 interpolation between them errs by (1 / G)^2 / 8 of the stiffness curvature."""
 
@@ -107,6 +107,37 @@ class DivergedError(RuntimeError):
     """The integration produced a non-finite state."""
 
 
+_TABLE_CACHE: dict[tuple[bytes, bytes, float, float], np.ndarray] = {}
+_TABLE_CACHE_SIZE = 8
+
+
+def _tables(mechanism: Mechanism, time_step: float, speed: float) -> np.ndarray:
+    """The exponential tables (kernel.run) for a mechanism, step and rigid speed.
+
+    Only those the load case uses are filled: the rolling step for the
+    constant-speed case, the frozen-stiffness steps of the composition otherwise.
+
+    Building them takes a fraction of a second; they are cached by content, so
+    that repeated runs of one configuration (a preload search) build them once.
+    """
+    params, coef, _ = kernel.pack(mechanism)
+    params[kernel.P_VREF] = 0.0
+    key = (params.tobytes(), coef.tobytes(), time_step, speed)
+    if key in _TABLE_CACHE:
+        return _TABLE_CACHE[key]
+    cells = EXPONENTIAL_CELLS
+    if mechanism.load_mode == LoadMode.CONSTANT_SPEED:
+        rolling = rolling_step_table(mechanism, time_step, speed, cells)
+        tables = [np.zeros_like(rolling), np.zeros_like(rolling), rolling]
+    else:
+        tables = [frozen_step_table(mechanism, f * time_step, cells) for f in kernel.COMPOSITION[:2]]
+        tables.append(np.zeros_like(tables[0]))
+    if len(_TABLE_CACHE) >= _TABLE_CACHE_SIZE:
+        _TABLE_CACHE.pop(next(iter(_TABLE_CACHE)))
+    _TABLE_CACHE[key] = np.stack(tables)
+    return _TABLE_CACHE[key]
+
+
 class Simulator:
     """The 4-DOF model advanced by fixed RK4 steps in the compiled loop.
 
@@ -167,14 +198,20 @@ class Simulator:
         """Change the physical parameters (e.g. the load) and keep the current state."""
         self.mechanism = mechanism
         self._params, self._coef, self._sizes = kernel.pack(mechanism)
-        if self.method == 'exponential':
-            cells = max(EXPONENTIAL_CELLS, 4 * int(self._sizes.max()))
-            tables = [exponential_tables(mechanism, f * self.time_step, cells)
-                      for f in kernel.COMPOSITION[:2]]
-            self._phi = np.stack([t[0] for t in tables])
-            self._gamma = np.stack([t[1] for t in tables])
-        else:
-            self._phi, self._gamma = np.zeros((2, 0, 8, 8)), np.zeros((2, 0, 8, 3))
+        self._tables = np.zeros((3, 0, kernel.TABLE_WIDTH))
+        self._rolling_speed = math.nan
+
+    def _prepare_tables(self) -> None:
+        """Build the exponential tables the next steps need (cached per mechanism and speed)."""
+        if self.method != 'exponential':
+            return
+        speed = float(self.mechanism.rigid_weights @ self.y[4:])
+        if self._tables.shape[1] and (speed == self._rolling_speed
+                                      or self.mechanism.load_mode != LoadMode.CONSTANT_SPEED):
+            return
+        self._tables = _tables(self.mechanism, self.time_step, speed)
+        self._rolling_speed = speed
+        self._params[kernel.P_VREF] = speed
 
     def reset(self) -> None:
         """Return to the initial state and the initial commands."""
@@ -193,8 +230,10 @@ class Simulator:
         self.reset_min_gap()
 
     def reset_min_gap(self) -> None:
-        """Restart the running minimum of delta_ij + x_ij."""
+        """Restart the running minimum of delta_ij + x_ij and the step counts."""
         self.min_gap = np.full(4, np.inf)
+        self.step_counts = np.zeros(2, dtype=np.int64)
+        """Steps taken exponentially and with RK4 substeps (a mesh separated)."""
 
     @property
     def time(self) -> float:
@@ -242,6 +281,7 @@ class Simulator:
     def _run(self, n: int, record_every: int, torque: np.ndarray | None) -> Trajectory:
         if self.diverged:
             raise DivergedError('the simulation diverged; reset it')
+        self._prepare_tables()
         if record_every > 0:
             first = record_every - self.steps % record_every
             rows = 0 if n < first else 1 + (n - first) // record_every
@@ -253,8 +293,8 @@ class Simulator:
             raise ValueError(f'torque profile has {t_in.size} values for {n} steps')
         done = kernel.run(
             self.y, n, self.time_step, t_in, np.array([self.rack_force]), np.array([self.delta1]),
-            self._params, self._coef, self._sizes, self._phi, self._gamma, self._substeps,
-            record_every, first, out, self.min_gap,
+            self._params, self._coef, self._sizes, self._tables, self._substeps,
+            record_every, first, out, self.min_gap, self.step_counts,
         )
         self.steps += done
         if done < n:
