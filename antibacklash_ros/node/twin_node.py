@@ -18,6 +18,7 @@ The node holds no physics: the model is :class:`~antibacklash_ros.model.simulato
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import sys
@@ -125,6 +126,7 @@ class AntibacklashTwin(Node):
         self.create_timer(config.node.diagnostics_period, self._on_diagnostics, clock=self._steady)
         self._status_timer = None
         self._make_status_timer(config.node.status_period)
+        self._warm_up()
         self._pacer.start()
         self.get_logger().info(
             f'running at {config.node.publish_rate:g} Hz, real-time factor '
@@ -142,6 +144,16 @@ class AntibacklashTwin(Node):
     def config(self) -> Config:
         """The configuration in force (parameters as last accepted)."""
         return self._config
+
+    def _warm_up(self) -> None:
+        """Compile the integrator before the clock starts: a throwaway copy takes a few steps."""
+        start = time.monotonic()
+        spare = copy.deepcopy(self._sim)
+        try:
+            spare.advance_steps(8)
+        except DivergedError:
+            pass
+        self.get_logger().debug(f'integrator warmed up in {time.monotonic() - start:.3f} s')
 
     # Parameters -----------------------------------------------------------------------------
 
