@@ -18,7 +18,6 @@ The node holds no physics: the model is :class:`~antibacklash_ros.model.simulato
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import sys
@@ -66,6 +65,9 @@ if TYPE_CHECKING:
 NODE_NAME = 'antibacklash_twin'
 ROS_OWN_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
 """Parameters rclpy declares itself; everything else must be a configuration field."""
+
+WARM_UP = 1e-3
+"""Simulated time [s] integrated (and then reset) at start-up to compile the integrator."""
 
 MIN_ACHIEVED_RATIO = 0.9
 """Achieved / requested real-time factor below which diagnostics warn."""
@@ -146,14 +148,18 @@ class AntibacklashTwin(Node):
         return self._config
 
     def _warm_up(self) -> None:
-        """Compile the integrator before the clock starts: a throwaway copy takes a few steps."""
+        """Compile the integrator and build its tables before the clock starts, then reset.
+
+        The first steps of a process compile the kernel and (exponential method) tabulate
+        the exact step; the simulator keeps both across a reset.
+        """
         start = time.monotonic()
-        spare = copy.deepcopy(self._sim)
         try:
-            spare.advance_steps(8)
+            self._sim.advance(WARM_UP)
         except DivergedError:
             pass
-        self.get_logger().debug(f'integrator warmed up in {time.monotonic() - start:.3f} s')
+        self._sim.reset()
+        self.get_logger().info(f'integrator ready in {time.monotonic() - start:.1f} s')
 
     # Parameters -----------------------------------------------------------------------------
 
