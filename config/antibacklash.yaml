@@ -30,18 +30,18 @@
       pinion_pinion:
         model: wave  # constant, wave, table or geometry
         mean: 448000000.0  # [N/m] mean mesh stiffness (calibrated from Eq. 9 of the paper)
-        ratio: 1.6  # wave: double-contact / single-contact stiffness (assumed, Fig. 2 not given)
+        ratio: 1.4  # wave: double- over single-contact stiffness (assumed: Fig. 2 is not given)
         contact_ratio: 1.97  # wave: contact ratio (paper: 1.97)
-        transition: 0.005  # wave: width of the smoothed contact switch, fraction of a mesh cycle
+        transition: 0.02  # wave: width of the smoothed contact switch, fraction of a mesh cycle (assumed)
         table_file: ''  # table: CSV file, two columns (abscissa, stiffness in N/m)
         table_abscissa: fraction  # table: first column is 'fraction' of a mesh cycle or 'roll_angle' in rad
         samples: 256  # samples per mesh cycle of the periodic spline
       rack_pinion:
         model: wave  # constant, wave, table or geometry
         mean: 568000000.0  # [N/m] mean mesh stiffness (calibrated from Eq. 9 of the paper)
-        ratio: 1.6  # wave: double-contact / single-contact stiffness (assumed, Fig. 2 not given)
+        ratio: 1.4  # wave: double- over single-contact stiffness (assumed: Fig. 2 is not given)
         contact_ratio: 1.97  # wave: contact ratio (paper: 1.97)
-        transition: 0.005  # wave: width of the smoothed contact switch, fraction of a mesh cycle
+        transition: 0.02  # wave: width of the smoothed contact switch, fraction of a mesh cycle (assumed)
         table_file: ''  # table: CSV file, two columns (abscissa, stiffness in N/m)
         table_abscissa: fraction  # table: first column is 'fraction' of a mesh cycle or 'roll_angle' in rad
         samples: 256  # samples per mesh cycle of the periodic spline
@@ -80,7 +80,7 @@
     integrator:
       method: exponential  # 'exponential': exact steps while all meshes touch, RK4 substeps otherwise; 'rk4': RK4 only
       time_step: 5.0e-06  # [s] fixed time step h
-      fallback_step: 2.0e-06  # [s] exponential: longest RK4 substep where a mesh is separated
+      fallback_step: 5.0e-07  # [s] exponential: longest RK4 substep where a mesh is separated
     simulation:
       duration: 0.05  # [s] simulated duration
       output_interval: 1.0e-05  # [s] interval between output samples (paper: 10 us)

@@ -1,0 +1,119 @@
+"""The configuration schema: defaults, files, overrides and rejected values."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from antibacklash_ros.config import Config, ConfigError, config_from_mapping, load_config
+from antibacklash_ros.model.mechanism import Mechanism
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_shipped_default_file_is_the_schema_default() -> None:
+    """config/antibacklash.yaml (a ROS 2 parameter file) holds exactly the schema's defaults."""
+    assert load_config(ROOT / 'config' / 'antibacklash.yaml') == Config()
+
+
+def test_plain_mapping_and_parameter_file_are_the_same() -> None:
+    """The same sections, plain or under /**: ros__parameters:, give one configuration."""
+    sections = {'preload': {'delta1': 1.5e-6}, 'input': {'torque': 10}}
+    wrapped = {'/**': {'ros__parameters': sections}}
+    assert config_from_mapping(sections) == config_from_mapping(wrapped)
+    assert config_from_mapping(sections).input.torque == 10.0
+
+
+@pytest.mark.parametrize(
+    ('override', 'words'),
+    [
+        ('preload.delta1=-1e-6', ['preload.delta1', '-1e-06', '[0, 0.001]']),
+        ('pinion.teeth=2.5', ['pinion.teeth', '2.5', 'whole number']),
+        ('stiffness.pinion_pinion.model=fem', ['stiffness.pinion_pinion.model', 'fem', "'wave'"]),
+        ('integrator.time_step=0', ['integrator.time_step', '0', 'out of range']),
+        ('input.torque=.nan', ['input.torque', 'nan', 'finite']),
+        ('damping.when_separated=3', ['damping.when_separated', 'true or false']),
+        ('stiffness.phases=[0, 0.5]', ['stiffness.phases', '4 numbers']),
+        ('pinion.colour=red', ['pinion.colour', 'no such configuration field']),
+        ('travel.minimum=0.2', ['travel.minimum', 'travel.maximum']),
+    ],
+)
+def test_bad_values_are_rejected_naming_field_value_and_range(override: str, words: list[str]) -> None:
+    """Every bad value fails on load with a message naming what is wrong."""
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=[override])
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_unreadable_files_are_config_errors(tmp_path: Path) -> None:
+    """A missing file and a file that is not YAML are reported as configuration errors."""
+    with pytest.raises(ConfigError, match='cannot read'):
+        load_config(tmp_path / 'missing.yaml')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('pinion: [1, 2\n')
+    with pytest.raises(ConfigError, match='not valid YAML'):
+        load_config(bad)
+
+
+def test_inertia_is_a_disc_of_the_pitch_diameter() -> None:
+    """I = m (r_o^2 + r_i^2) / 2 with r_o = Z m / 2 = 24 mm (the paper gives no inertia)."""
+    mech = Mechanism.from_config(load_config(overrides=['pinion.bore_diameter=0.01']))
+    assert mech.inertias[0] == pytest.approx(0.5 * 0.222 * (0.024**2 + 0.005**2), rel=1e-12)
+
+
+def test_force_balanced_preload() -> None:
+    """delta2 = delta1 k12 / k24 (MODEL.md) and the paper's printed inverse."""
+    force = Mechanism.from_config(load_config(overrides=['stiffness.pinion_pinion.model=constant',
+                                                         'stiffness.rack_pinion.model=constant']))
+    assert force.preloads(2e-6)[2] == pytest.approx(2e-6 * 4.48e8 / 5.68e8, rel=1e-12)
+    paper = Mechanism.from_config(load_config(overrides=['preload.balance=paper']))
+    assert paper.preload_ratio == pytest.approx(1 / force.preload_ratio, rel=1e-4)
+
+
+@pytest.mark.parametrize('abscissa', ['fraction', 'roll_angle'])
+def test_stiffness_table_from_csv(tmp_path: Path, abscissa: str) -> None:
+    """A CSV table k = k0 (1 + a cos 2 pi u) keeps its analytic mean k0 and its shape."""
+    u = np.arange(48) / 48
+    k = 4e8 * (1 + 0.2 * np.cos(2 * math.pi * u))
+    x = u if abscissa == 'fraction' else u * 2 * math.pi / 24
+    table = tmp_path / 'k.csv'
+    np.savetxt(table, np.column_stack([x, k]), delimiter=',', header=f'{abscissa},stiffness', comments='')
+    mech = Mechanism.from_config(load_config(overrides=[
+        'stiffness.pinion_pinion.model=table', f'stiffness.pinion_pinion.table_file={table}',
+        f'stiffness.pinion_pinion.table_abscissa={abscissa}']))
+    assert mech.mean_stiffness[0] == pytest.approx(4e8, rel=1e-9)
+    probe = np.array([0.0, 0.125, 0.5, 0.77])
+    np.testing.assert_allclose(mech.splines[0](probe), 4e8 * (1 + 0.2 * np.cos(2 * math.pi * probe)), rtol=1e-5)
+
+
+def test_bad_stiffness_table_is_rejected(tmp_path: Path) -> None:
+    """Negative stiffness in a table is a clear error."""
+    table = tmp_path / 'k.csv'
+    table.write_text('0,1e8\n0.25,-1e8\n0.5,1e8\n0.75,1e8\n')
+    with pytest.raises(ConfigError, match='positive'):
+        Mechanism.from_config(load_config(overrides=['stiffness.pinion_pinion.model=table',
+                                                     f'stiffness.pinion_pinion.table_file={table}']))
+
+
+def test_wave_keeps_its_mean_and_contact_ratio() -> None:
+    """The wave's mean is the configured mean; two pairs carry for eps - 1 of the cycle."""
+    mech = Mechanism.from_config(load_config())
+    assert mech.mean_stiffness[0] == pytest.approx(4.48e8, rel=1e-4)
+    u = (np.arange(20000) + 0.5) / 20000
+    k = mech.splines[0](u)
+    single = 4.48e8 / ((2 - 1.97) + 1.4 * 0.97)
+    assert k.min() == pytest.approx(single, rel=1e-2)  # the spline rings slightly at the ramp corners
+    assert np.mean(k > single * 1.2) == pytest.approx(0.97, abs=0.021)  # contact switches smoothed
+
+
+def test_dump_round_trips() -> None:
+    """A dumped parameter file reads back to the same configuration."""
+    from antibacklash_ros.config import dump_ros_parameters, replace_fields
+
+    config = replace_fields(Config(), {'preload.delta1': 1.25e-6, 'stiffness.phases': [0, 0.5, 0.25, 0.75]})
+    assert config_from_mapping(yaml.safe_load(dump_ros_parameters(config))) == config
