@@ -2,15 +2,24 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+DEPS := $(VENV)/.dependencies
 STAMP := $(VENV)/.installed
+# The package is installed as colcon would lay it out (share/ with config, launch, URDF), and
+# again whenever one of its files changes.
+SOURCES := $(shell find antibacklash_ros config launch urdf resource -type f ! -path '*/__pycache__/*' 2>/dev/null) \
+	setup.py setup.cfg package.xml
 
 .PHONY: run test bench paper clean
 
-$(STAMP): requirements.txt setup.py
+$(DEPS): requirements.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.txt
-	$(BIN)/pip install --quiet --no-deps -e .
+	touch $(DEPS)
+
+$(STAMP): $(DEPS) $(SOURCES)
+	$(BIN)/pip install --quiet --no-deps --force-reinstall .
+	rm -rf build antibacklash_ros.egg-info
 	touch $(STAMP)
 
 # The main job: the digital-twin node on the default configuration (Ctrl-C stops it).
