@@ -163,14 +163,26 @@ class SampleTimes(str, enum.Enum):
 
 
 class CommandTiming(str, enum.Enum):
-    """When the replay applies a recorded command."""
+    """When the replay applies a recorded command.
+
+    For bags whose joint states are stamped with the twin's simulated time, a
+    command's bag time is first put on the node's clock: minus the local clock
+    offset, the smallest ``bag time - stamp`` of the joint states recorded within
+    :data:`TICK_WINDOW` of it. This follows a node that falls behind real time
+    (it drops simulated time when a tick overruns).
+    """
 
     RECORDED = 'recorded'
-    """At the bag time at which it was recorded."""
+    """At the time at which it was recorded."""
     TICKS = 'ticks'
-    """At the last recorded joint-state stamp at or before its time: the tick boundary at
-    which the node applied it (a command received between two ticks acts from the end
-    of the earlier tick, and is seen in the effort of the next joint state)."""
+    """At the tick boundary at which the node applied it: the last recorded joint-state
+    stamp at or before the command's time. A command received between two ticks acts
+    from the end of the earlier tick (and shows in the effort of the next joint state);
+    when its delivery races a tick the replay can still be one tick off."""
+
+
+TICK_WINDOW = NS_PER_S // 2
+"""Half-width of the window of joint states that gives the local clock offset [ns]."""
 
 
 def sample_times(contents: BagContents, origin: int, mode: SampleTimes, rate: float,
@@ -203,16 +215,25 @@ def retime_commands(contents: BagContents, timing: CommandTiming) -> list[Comman
         BagError: For TICKS without recorded joint states.
     """
     commands = list(contents.commands)
-    if timing is CommandTiming.RECORDED:
-        return commands
     js = contents.joint_states
-    if js is None or not len(js):
+    shift = stamp_shift(contents)
+    if timing is CommandTiming.TICKS and (js is None or not len(js)):
         raise BagError(f'{contents.path}: --command-timing ticks needs recorded joint states')
-    ticks = np.sort(js.stamps + stamp_shift(contents))
+    if js is None or not len(js) or (timing is CommandTiming.RECORDED and shift == 0):
+        return commands
+    ticks = np.sort(js.stamps + shift)
+    offsets = js.times - js.stamps
     out = []
     for cmd in commands:
-        i = int(np.searchsorted(ticks, cmd.timestamp, side='right')) - 1
-        out.append(dataclasses.replace(cmd, timestamp=int(ticks[i])) if i >= 0 else cmd)
+        near = np.abs(js.times - cmd.timestamp) <= TICK_WINDOW
+        if not near.any():
+            out.append(cmd)
+            continue
+        t = cmd.timestamp - int(offsets[near].min()) + shift
+        if timing is CommandTiming.TICKS:
+            i = int(np.searchsorted(ticks, t, side='right')) - 1
+            t = int(ticks[i]) if i >= 0 else cmd.timestamp
+        out.append(dataclasses.replace(cmd, timestamp=t))
     return out
 
 

@@ -1,0 +1,120 @@
+"""Scenario files: profiles, sampling into commands, validation, and bags of a run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from bag_support import GOLDEN_CONFIG, SCENARIO, steady_te
+
+from antibacklash_ros.bag.reader import CommandKind, read_bag
+from antibacklash_ros.bag.run import replay_bag, simulate_to_bag
+from antibacklash_ros.bag.scenario import ScenarioError, load_scenario, scenario_from_mapping
+from antibacklash_ros.bag.topics import BagTopics
+from antibacklash_ros.bag.writer import Storage
+from antibacklash_ros.cli.bag import add_scenario_options, run_scenario_bag
+from antibacklash_ros.config import load_config
+
+
+@pytest.fixture(scope='module')
+def config():
+    return load_config(GOLDEN_CONFIG)
+
+
+def torque_at(data, times, default=0.0):
+    scenario = scenario_from_mapping({'duration': 1.0, 'torque': data})
+    return scenario.profiles[CommandKind.TORQUE].evaluate(np.asarray(times, float), default)
+
+
+def test_step_holds_its_value():
+    np.testing.assert_allclose(torque_at([{'type': 'step', 'time': 0.1, 'value': 5.0}], [0.0, 0.1, 0.9]),
+                               [0.0, 5.0, 5.0])
+
+
+def test_ramp_starts_from_the_held_value_and_reverses():
+    data = {'initial': 24.0, 'segments': [{'type': 'ramp', 'start': 0.2, 'end': 0.4, 'to': -24.0}]}
+    np.testing.assert_allclose(torque_at(data, [0.1, 0.2, 0.3, 0.4, 0.5]), [24, 24, 0, -24, -24],
+                               atol=1e-12)
+
+
+def test_sine_about_zero_reverses_and_holds_its_last_value():
+    seg = {'type': 'sine', 'start': 0.0, 'end': 0.3, 'amplitude': 2.0, 'frequency': 5.0}
+    values = torque_at([seg], [0.05, 0.15, 0.3, 0.6])
+    np.testing.assert_allclose(values, [2.0, -2.0, 2 * math.sin(2 * math.pi * 1.5), 2 * math.sin(2 * math.pi * 1.5)],
+                               atol=1e-12)
+
+
+def test_commands_are_sent_where_the_value_changes(config):
+    scenario = scenario_from_mapping({'duration': 0.1, 'rate': 100,
+                                      'torque': [{'type': 'step', 'time': 0.05, 'value': 3.0}]})
+    commands = scenario.commands(config, BagTopics())
+    assert [(c.timestamp, c.value, c.topic) for c in commands] == [(0, 0.0, '/torque'),
+                                                                   (50_000_000, 3.0, '/torque')]
+
+
+BAD = [
+    ({}, 'duration: missing'),
+    ({'duration': 1}, 'no profile'),
+    ({'duration': -1, 'torque': []}, 'duration = -1'),
+    ({'duration': 1, 'speed': []}, 'speed: unknown field'),
+    ({'duration': 1, 'torque': [{'type': 'jump'}]}, "torque.segments[0].type = 'jump'"),
+    ({'duration': 1, 'torque': [{'type': 'step', 'time': 0.1}]}, 'step needs value'),
+    ({'duration': 1, 'torque': [{'type': 'ramp', 'start': 0.5, 'end': 0.2, 'to': 1}]}, 'need 0 <= start < end'),
+    ({'duration': 1, 'torque': [{'type': 'sine', 'start': 0, 'end': 1, 'amplitude': 1, 'frequency': 0}]},
+     'frequency = 0'),
+    ({'duration': 1, 'preload': [{'type': 'step', 'time': 0.1, 'value': 'big'}]}, "value = 'big'"),
+    ({'duration': 1, 'torque': [{'type': 'ramp', 'start': 0, 'end': 0.5, 'to': 1},
+                                {'type': 'step', 'time': 0.4, 'value': 2}]}, 'before the previous segment ends'),
+    ({'duration': 1, 'torque': [{'type': 'step', 'time': 0.1, 'value': 1, 'speed': 2}]},
+     'segments[0].speed: unknown field'),
+]
+
+
+@pytest.mark.parametrize(('data', 'message'), BAD)
+def test_invalid_scenarios_are_named(data, message):
+    with pytest.raises(ScenarioError, match=None) as info:
+        scenario_from_mapping(data)
+    assert message in str(info.value)
+
+
+def test_out_of_bounds_profile_is_rejected(config):
+    scenario = scenario_from_mapping({'duration': 0.1, 'torque': [{'type': 'step', 'time': 0, 'value': 5000.0}]})
+    with pytest.raises(ScenarioError, match='out of the configured bounds'):
+        scenario.commands(config, BagTopics())
+
+
+def test_bad_file_names_the_file(tmp_path):
+    path = tmp_path / 's.yaml'
+    path.write_text(yaml.safe_dump({'duration': 1}))
+    with pytest.raises(ScenarioError, match=f'{path}: no profile'):
+        load_scenario(path)
+    with pytest.raises(ScenarioError, match='cannot read scenario'):
+        load_scenario(tmp_path / 'missing.yaml')
+
+
+@pytest.mark.parametrize('storage', list(Storage))
+def test_a_run_bag_replays_to_itself(tmp_path, storage, config):
+    """The bag of a run holds the commands that drove it: its replay is the same bytes."""
+    topics = BagTopics.from_config(config)
+    scenario = scenario_from_mapping({'duration': 0.12, 'rate': 500, 'torque': {'initial': 0.0, 'segments': [
+        {'type': 'step', 'time': 0.01, 'value': 12.0}]}})
+    run = simulate_to_bag(scenario, tmp_path / 'run', config, topics, storage=storage)
+    again = replay_bag(run.path, tmp_path / 'again', config, topics, storage=storage)
+    a, b = read_bag(run.path, topics), read_bag(again.path, topics)
+    np.testing.assert_array_equal(a.joint_states.values, b.joint_states.values)
+    np.testing.assert_array_equal(a.dte.values, b.dte.values)
+    np.testing.assert_array_equal(a.dte.times, b.dte.times)
+    assert a.dte.values[-1] == pytest.approx(steady_te(12.0), rel=1e-3)
+
+
+def test_simulate_hook_writes_a_bag(tmp_path, config, capsys):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    add_scenario_options(parser)
+    args = parser.parse_args(['--scenario', str(SCENARIO), '--bag', str(tmp_path / 'run'), '--storage', 'mcap'])
+    assert run_scenario_bag(args, config) == 0
+    assert (tmp_path / 'run' / 'run.mcap').exists()
+    assert 'samples' in capsys.readouterr().out
