@@ -1,5 +1,6 @@
 # Set-up and the two jobs of the README. Everything installs into .venv from the package registries.
 PYTHON ?= python3
+SHELL := /bin/bash
 VENV := .venv
 BIN := $(VENV)/bin
 DEPS := $(VENV)/.dependencies

@@ -77,7 +77,7 @@ def frozen_step_table(mech: Mechanism, h: float, cells: int) -> np.ndarray:
 
 
 def rolling_step_table(mech: Mechanism, h: float, speed: float, cells: int,
-                       substeps: int = 8) -> np.ndarray:
+                       substeps: int = 8, start: float = 0.0) -> np.ndarray:
     """Exact steps of ``h`` seconds while the roll advances at a constant speed.
 
     In the constant-speed load case the rigid-body coordinate is not forced, so
@@ -92,12 +92,13 @@ def rolling_step_table(mech: Mechanism, h: float, speed: float, cells: int,
         speed: Rigid-body speed dr/dt [m/s].
         cells: Intervals G over a mesh cycle.
         substeps: Midpoint steps per step.
+        start: Roll of the first row [cycles].
 
     Returns:
         Array (G + 1, 88) as :func:`frozen_step_table`, indexed by the roll at
-        the start of the step.
+        the start of the step: row j at ``start + j / G``.
     """
-    u0 = np.arange(cells + 1) / cells
+    u0 = start + np.arange(cells + 1) / cells
     dt = h / substeps
     du = speed * dt / mech.circular_pitch
     step = np.broadcast_to(np.eye(11), (cells + 1, 11, 11)).copy()

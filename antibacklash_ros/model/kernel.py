@@ -48,7 +48,8 @@ P_W = 33  # rigid-body coordinate weights for theta1..3, x
 P_INVP = 37  # 1 / circular pitch [1/m]
 P_VREF = 38  # rigid-body speed for which the rolling table holds [m/s]
 P_N = 39  # rigid-body motion per metre of r: 1/R1, 1/R2, 1/R3, 1
-P_SIZE = 43
+P_LATTICE_U0 = 43  # roll [cycles] of the first site of the lattice table
+P_SIZE = 44
 
 RECORD_WIDTH = 12
 """Columns of a recorded row: y (8) then the mesh forces F12, F13, F24, F34 [N]."""
@@ -261,30 +262,16 @@ column-major, so that the eight rows accumulate side by side."""
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'})
-def _exponential_substep(
-    tables: np.ndarray, table: int, cells: int, dt: float, wq: np.ndarray, nq: np.ndarray,
-    inv_pitch: float, z: np.ndarray,
-) -> None:
-    """One tabulated step in place on ``z = [y, T, F_rack, delta1]``.
+def _apply(lo: np.ndarray, hi: np.ndarray, a: float, nq: np.ndarray, wq: np.ndarray, z: np.ndarray) -> None:
+    """z[:8] <- ((1 - a) lo + a hi) z for tabulated steps ``lo``, ``hi`` (TABLE_WIDTH each).
 
-    The table row is taken at the roll of the mid-step (``dt / 2`` ahead at the
-    current speed) and interpolated linearly between its two neighbours. The
-    rigid-body displacement ``n r`` is taken out of the positions before the
-    product and put back after (the step leaves it unchanged), so that rounding
+    The rigid-body displacement ``n r`` is taken out of the positions before the
+    product and put back after (a step leaves it unchanged), so that rounding
     scales with the mesh deflections and not with the distance travelled.
     """
     rigid = wq[0] * z[0] + wq[1] * z[1] + wq[2] * z[2] + wq[3] * z[3]
-    speed = wq[0] * z[4] + wq[1] * z[5] + wq[2] * z[6] + wq[3] * z[7]
     for i in range(4):
         z[i] -= nq[i] * rigid
-    u = (rigid + 0.5 * dt * speed) * inv_pitch
-    s = (u - math.floor(u)) * cells
-    j = int(s)
-    if j >= cells:
-        j = cells - 1
-    a = s - j
-    lo = tables[table, j]
-    hi = tables[table, j + 1]
     # Two partial sums per row halve the dependency chain of the products.
     e0 = e1 = e2 = e3 = e4 = e5 = e6 = e7 = 0.0
     o0 = o1 = o2 = o3 = o4 = o5 = o6 = o7 = 0.0
@@ -321,6 +308,26 @@ def _exponential_substep(
 
 
 @njit(cache=True, error_model='numpy')
+def _exponential_substep(
+    tables: np.ndarray, table: int, cells: int, dt: float, wq: np.ndarray, nq: np.ndarray,
+    inv_pitch: float, z: np.ndarray,
+) -> None:
+    """One tabulated step in place on ``z = [y, T, F_rack, delta1]``.
+
+    The table row is taken at the roll of the mid-step (``dt / 2`` ahead at the
+    current speed) and interpolated linearly between its two neighbours.
+    """
+    rigid = wq[0] * z[0] + wq[1] * z[1] + wq[2] * z[2] + wq[3] * z[3]
+    speed = wq[0] * z[4] + wq[1] * z[5] + wq[2] * z[6] + wq[3] * z[7]
+    u = (rigid + 0.5 * dt * speed) * inv_pitch
+    s = (u - math.floor(u)) * cells
+    j = int(s)
+    if j >= cells:
+        j = cells - 1
+    _apply(tables[table, j], tables[table, j + 1], s - j, nq, wq, z)
+
+
+@njit(cache=True, error_model='numpy')
 def run(
     y: np.ndarray,
     n_steps: int,
@@ -332,6 +339,7 @@ def run(
     coef: np.ndarray,
     sizes: np.ndarray,
     tables: np.ndarray,
+    lattice: np.ndarray,
     n_sub: int,
     record_every: int,
     first_record: int,
@@ -358,6 +366,9 @@ def run(
         tables: Exponential steps [Phi | Gamma] (3, G + 1, TABLE_WIDTH) over a mesh
             cycle: frozen stiffness for COMPOSITION[0] h and COMPOSITION[1] h, and
             the rolling step of h at the speed P_VREF; or (3, 0, 88) for RK4 only.
+        lattice: Rolling steps (N, TABLE_WIDTH) at the rolls P_LATTICE_U0 + j / N
+            when a mesh cycle is a whole number N of steps, else (0, 88): a run
+            that starts on the lattice stays on it, needing no interpolation.
         n_sub: RK4 substeps per step where the exponential step does not apply.
         record_every: Record a row after every this many steps (0: never).
         first_record: Steps (1-based, within this call) after which the first row is recorded.
@@ -383,6 +394,8 @@ def run(
     c_outer = COMPOSITION[0] * h
     c_inner = COMPOSITION[1] * h
     vref = p[P_VREF]
+    n_lattice = lattice.shape[0]
+    u_lattice = p[P_LATTICE_U0]
     g0, g1, g2, g3 = min_gap[0], min_gap[1], min_gap[2], min_gap[3]
     done = n_steps
     for step in range(n_steps):
@@ -400,7 +413,17 @@ def run(
                 # Constant speed: one exact step of the time-periodic system, valid
                 # at the speed the table was built for (the rigid speed is invariant).
                 if abs(speed - vref) <= 1e-6 * (1.0 + abs(vref)):
-                    _exponential_substep(tables, 2, cells, 0.0, wq, nq, inv_pitch, z)
+                    on_lattice = False
+                    if n_lattice > 0:
+                        rigid = wq[0] * y[0] + wq[1] * y[1] + wq[2] * y[2] + wq[3] * y[3]
+                        site = (rigid * inv_pitch - u_lattice) * n_lattice
+                        row = round(site)
+                        if abs(site - row) < 1e-6:
+                            row = int(row) % n_lattice
+                            _apply(lattice[row], lattice[row], 0.0, nq, wq, z)
+                            on_lattice = True
+                    if not on_lattice:
+                        _exponential_substep(tables, 2, cells, 0.0, wq, nq, inv_pitch, z)
                     # Keep the invariant rigid speed exactly (rounding would make it drift).
                     drift = vref - (wq[0] * z[4] + wq[1] * z[5] + wq[2] * z[6] + wq[3] * z[7])
                     for i in range(4):

@@ -8,6 +8,7 @@ ordered 12, 13, 24, 34 everywhere.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from enum import IntEnum
@@ -162,12 +163,12 @@ class Mechanism:
             stop_damping=travel.stop_damping,
         )
 
-    @property
+    @functools.cached_property
     def mass_matrix(self) -> np.ndarray:
         """M = diag(I1, I2, I3, m)."""
         return np.diag([*self.inertias, self.rack_mass])
 
-    @property
+    @functools.cached_property
     def projection(self) -> np.ndarray:
         """P of Eq. 2: mesh coordinates {x12, x13, x24, x34} = P {theta1, theta2, theta3, x}."""
         r1, r2, r3 = self.radii
@@ -185,12 +186,12 @@ class Mechanism:
         delta2 = delta1 * self.preload_ratio
         return np.array([delta1, delta1, delta2, delta2])
 
-    @property
+    @functools.cached_property
     def circular_pitch(self) -> float:
         """Circular pitch p = 2 pi R1 / Z1 [m]: rack travel of one mesh cycle."""
         return 2.0 * math.pi * self.radii[0] / self.teeth[0]
 
-    @property
+    @functools.cached_property
     def rigid_weights(self) -> np.ndarray:
         """Weights w with r = w . q, the rigid-body coordinate [m of rack travel].
 

@@ -72,6 +72,10 @@ class Trajectory:
         return Trajectory(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
 
 
+_EMPTY = Trajectory(np.zeros(0), np.zeros((0, 8)), np.zeros((0, 4)), np.zeros((0, 4)), np.zeros((0, 4)),
+                    np.zeros(0))
+
+
 @dataclass(frozen=True)
 class Snapshot:
     """The simulator's outputs at one instant (all SI).
@@ -138,6 +142,24 @@ def _tables(mechanism: Mechanism, time_step: float, speed: float) -> np.ndarray:
     return _TABLE_CACHE[key]
 
 
+MAX_LATTICE = 100_000
+"""Most steps per mesh cycle for which the lattice table of exact steps is built."""
+
+
+_LATTICE_CACHE: dict[tuple[bytes, bytes, float, float, float, int], np.ndarray] = {}
+
+
+def _lattice(mechanism: Mechanism, time_step: float, speed: float, u0: float, n: int) -> np.ndarray:
+    """Rolling steps at the n rolls u0 + j / n of one mesh cycle (cached by content)."""
+    params, coef, _ = kernel.pack(mechanism)
+    key = (params.tobytes(), coef.tobytes(), time_step, speed, u0, n)
+    if key not in _LATTICE_CACHE:
+        if len(_LATTICE_CACHE) >= _TABLE_CACHE_SIZE:
+            _LATTICE_CACHE.pop(next(iter(_LATTICE_CACHE)))
+        _LATTICE_CACHE[key] = rolling_step_table(mechanism, time_step, speed, n, start=u0)[:n]
+    return _LATTICE_CACHE[key]
+
+
 class Simulator:
     """The 4-DOF model advanced by fixed RK4 steps in the compiled loop.
 
@@ -199,6 +221,7 @@ class Simulator:
         self.mechanism = mechanism
         self._params, self._coef, self._sizes = kernel.pack(mechanism)
         self._tables = np.zeros((3, 0, kernel.TABLE_WIDTH))
+        self._lattice = np.zeros((0, kernel.TABLE_WIDTH))
         self._rolling_speed = math.nan
 
     def _prepare_tables(self) -> None:
@@ -206,12 +229,22 @@ class Simulator:
         if self.method != 'exponential':
             return
         speed = float(self.mechanism.rigid_weights @ self.y[4:])
-        if self._tables.shape[1] and (speed == self._rolling_speed
-                                      or self.mechanism.load_mode != LoadMode.CONSTANT_SPEED):
-            return
+        if self._tables.shape[1] and (
+            self.mechanism.load_mode != LoadMode.CONSTANT_SPEED
+            or abs(speed - self._rolling_speed) <= 1e-9 * (1.0 + abs(self._rolling_speed))
+        ):
+            return  # the rigid speed is invariant in the constant-speed case: same tables
         self._tables = _tables(self.mechanism, self.time_step, speed)
         self._rolling_speed = speed
         self._params[kernel.P_VREF] = speed
+        self._lattice = np.zeros((0, kernel.TABLE_WIDTH))
+        if self.mechanism.load_mode == LoadMode.CONSTANT_SPEED and speed != 0.0:
+            per_cycle = self.mechanism.circular_pitch / (abs(speed) * self.time_step)
+            n = round(per_cycle)
+            if 2 <= n <= MAX_LATTICE and abs(per_cycle - n) < 1e-9 * per_cycle:
+                u0 = float(self.mechanism.mesh_fraction(self.y[:4]))
+                self._lattice = _lattice(self.mechanism, self.time_step, speed, u0 - math.floor(u0), n)
+                self._params[kernel.P_LATTICE_U0] = u0 - math.floor(u0)
 
     def reset(self) -> None:
         """Return to the initial state and the initial commands."""
@@ -293,7 +326,7 @@ class Simulator:
             raise ValueError(f'torque profile has {t_in.size} values for {n} steps')
         done = kernel.run(
             self.y, n, self.time_step, t_in, np.array([self.rack_force]), np.array([self.delta1]),
-            self._params, self._coef, self._sizes, self._tables, self._substeps,
+            self._params, self._coef, self._sizes, self._tables, self._lattice, self._substeps,
             record_every, first, out, self.min_gap, self.step_counts,
         )
         self.steps += done
@@ -305,6 +338,8 @@ class Simulator:
         return self._trajectory(times, out)
 
     def _trajectory(self, times: np.ndarray, rows: np.ndarray) -> Trajectory:
+        if rows.shape[0] == 0:
+            return _EMPTY
         proj = self.mechanism.projection
         state = rows[:, :8]
         mesh = state[:, :4] @ proj.T
