@@ -23,7 +23,6 @@ setup(
     maintainer_email='antibacklash-ros@example.com',
     description='ROS 2 digital twin of a three-pinion, one-rack antibacklash gear mechanism.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'antibacklash = antibacklash_ros.cli.main:main',
