@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from antibacklash_ros.bag.messages import float64, output_messages, serialize
-from antibacklash_ros.bag.reader import COMMAND_ROLES, CommandKind, read_bag
+from antibacklash_ros.bag.reader import CommandKind, read_bag
 from antibacklash_ros.bag.replay import (
     CommandTiming,
     Origin,
@@ -22,7 +22,7 @@ from antibacklash_ros.bag.replay import (
     retime_commands,
     sample_times,
 )
-from antibacklash_ros.bag.topics import OUTPUT_ROLES, MsgType, Role
+from antibacklash_ros.bag.topics import COMMAND_ROLES, OUTPUT_ROLES, MsgType, Role
 from antibacklash_ros.bag.writer import BagWriter, Storage
 
 if TYPE_CHECKING:
