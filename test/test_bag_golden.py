@@ -135,3 +135,25 @@ def test_a_change_of_the_physics_is_caught(tmp_path, field, config, topics):
     result, _, _ = replay_and_compare(tmp_path, 'offline_mcap', changed, topics)
     assert not result.passed
     assert not next(s for s in result.signals if s.name == 'dte').passed
+
+
+@pytest.mark.parametrize('name', [*OFFLINE, LIVE])
+def test_metadata_names_jazzy_types_and_qos(name):
+    """Type names and hashes as the Jazzy interfaces define them, the twin's QoS: what
+    ``ros2 bag play``, Foxglove and PlotJuggler need."""
+    import json
+    import sys
+    from pathlib import Path
+
+    import yaml
+
+    info = yaml.safe_load((DATA / name / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9
+    for entry in info['topics_with_message_count']:
+        meta = entry['topic_metadata']
+        share = Path(sys.prefix) / 'share' / f'{meta["type"]}.json'
+        expected = json.loads(share.read_text())['type_hashes'][0]['hash_string']
+        assert meta['type_description_hash'] == expected, meta['name']
+        (qos,) = meta['offered_qos_profiles']
+        assert (qos['reliability'], qos['durability'], qos['history'], qos['depth']) == (
+            'reliable', 'volatile', 'keep_last', 10)
