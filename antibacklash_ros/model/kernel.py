@@ -417,10 +417,10 @@ def run(
                     if n_lattice > 0:
                         rigid = wq[0] * y[0] + wq[1] * y[1] + wq[2] * y[2] + wq[3] * y[3]
                         site = (rigid * inv_pitch - u_lattice) * n_lattice
-                        row = round(site)
-                        if abs(site - row) < 1e-6:
-                            row = int(row) % n_lattice
-                            _apply(lattice[row], lattice[row], 0.0, nq, wq, z)
+                        nearest = round(site)
+                        if abs(site - nearest) < 1e-6:
+                            here = int(nearest) % n_lattice
+                            _apply(lattice[here], lattice[here], 0.0, nq, wq, z)
                             on_lattice = True
                     if not on_lattice:
                         _exponential_substep(tables, 2, cells, 0.0, wq, nq, inv_pitch, z)
