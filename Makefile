@@ -21,6 +21,8 @@ $(DEPS): requirements.txt
 $(STAMP): $(DEPS) $(SOURCES)
 	$(BIN)/pip install --quiet --no-deps --force-reinstall .
 	rm -rf build antibacklash_ros.egg-info
+	@echo 'compiling the integrator (once)'
+	cd /tmp && $(abspath $(BIN))/python -m antibacklash_ros.model.simulator
 	touch $(STAMP)
 
 # The main job: the digital-twin node on the default configuration (Ctrl-C stops it).

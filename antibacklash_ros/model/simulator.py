@@ -423,3 +423,16 @@ class Simulator:
         kernel.mesh_forces(self.y, self._params, self._coef, self._sizes, self.delta1, forces)
         row[0, 8:] = forces
         return row
+
+
+def warm_up() -> None:
+    """Compile the hot loop (numba caches it beside the module for later processes)."""
+    from antibacklash_ros.config import load_config
+
+    sim = Simulator.from_config(load_config(overrides=['integrator.method=rk4']))
+    sim.advance(1e-4, record_every=5)
+    sim.snapshot()
+
+
+if __name__ == '__main__':
+    warm_up()
