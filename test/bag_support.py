@@ -55,7 +55,8 @@ def _stop(proc: subprocess.Popen) -> int:
 
 
 def record_live(out: Path, storage: str = 'sqlite3', torques: tuple[float, ...] = (24.0, -24.0),
-                ticks_between: int = 50, config: Path = GOLDEN_CONFIG, log_dir: Path | None = None) -> None:
+                ticks_between: int = 50, config: Path = GOLDEN_CONFIG, log_dir: Path | None = None,
+                settle_ticks: int = 400) -> None:
     """Record the live twin while publishing torque commands.
 
     Args:
@@ -65,6 +66,7 @@ def record_live(out: Path, storage: str = 'sqlite3', torques: tuple[float, ...] 
         ticks_between: Outputs of the node to wait for before, between and after them.
         config: Parameter file of the node (and of the recorder's topic names).
         log_dir: Where the children's output goes (default beside ``out``).
+        settle_ticks: Outputs of the node to wait for before the first command (discovery).
 
     Raises:
         RuntimeError: When a child fails or the topics do not connect in time.
@@ -95,6 +97,10 @@ def record_live(out: Path, storage: str = 'sqlite3', torques: tuple[float, ...] 
             cwd=REPO, env=env, stdout=node_log, stderr=subprocess.STDOUT)
         if not _spin_until(executor, lambda: pub.get_subscription_count() >= 2 and seen[0] > 0, 60.0):
             raise RuntimeError('the twin did not come up')
+        # DDS discovery between the recorder and the new twin can lag the probe's under load:
+        # let the twin run a while before the first command, so the recorder hears it.
+        start = seen[0]
+        _spin_until(executor, lambda: seen[0] >= start + settle_ticks, 30.0)
         for torque in torques:
             start = seen[0]
             _spin_until(executor, lambda start=start: seen[0] >= start + ticks_between, 30.0)
