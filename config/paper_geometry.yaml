@@ -79,7 +79,7 @@
       max_rack_force: 100000.0  # [N] |rack force| commands above this are rejected
     integrator:
       method: exponential  # 'exponential': exact steps while all meshes touch, RK4 substeps otherwise; 'rk4': RK4 only
-      time_step: 5.0e-06  # [s] fixed time step h
+      time_step: 1.0e-05  # [s] fixed time step h
       fallback_step: 5.0e-07  # [s] exponential: longest RK4 substep where a mesh is separated
     simulation:
       duration: 0.05  # [s] simulated duration

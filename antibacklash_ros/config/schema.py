@@ -225,7 +225,7 @@ class IntegratorConfig:
         "'exponential': exact steps while all meshes touch, RK4 substeps otherwise; 'rk4': RK4 only",
         choices=INTEGRATOR_METHODS,
     )
-    time_step: float = param(5e-6, 's', 'fixed time step h', low=1e-9, high=1e-4)
+    time_step: float = param(1e-5, 's', 'fixed time step h', low=1e-9, high=1e-4)
     fallback_step: float = param(
         5e-7, 's', 'exponential: longest RK4 substep where a mesh is separated', low=1e-9, high=1e-4
     )

@@ -9,6 +9,8 @@
         model: constant
       rack_pinion:
         model: constant
+    integrator:
+      time_step: 5.0e-6  # pinned: the golden bags do not follow the default step
     input:
       torque: 0.0
     node:
