@@ -74,7 +74,8 @@ def main() -> None:
         ours[(method, step)] = (err, rtf)
         print(f'{method:12s} {step * 1e6:9.2f} {err * 1e9:15.3f} {rtf:8.1f}')
 
-    err_default, rtf_default = ours[('exponential', 5e-6)]
+    default = load_config(overrides=args.set).integrator
+    err_default, rtf_default = ours[(default.method, default.time_step)]
     print('\nsolve_ivp RK45 (ode45) at equal accuracy:')
     for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
         start = time.perf_counter()
@@ -85,7 +86,8 @@ def main() -> None:
         rtf = args.accuracy_duration / wall
         print(f'  rtol {rtol:.0e}: max |dTE| {err * 1e9:9.3f} nm, RTF {rtf:8.4f}, {rk45.evaluations} evaluations')
         if err <= max(err_default, 1e-12):
-            print(f'  speedup of the default (exponential, 5 us) over RK45 at equal accuracy: '
+            print(f'  speedup of the default ({default.method}, {default.time_step * 1e6:g} us) over RK45 at '
+                  f'equal accuracy: '
                   f'{rtf_default / rtf:,.0f} x')
             break
     else:

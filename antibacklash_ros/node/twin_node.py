@@ -30,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -438,6 +439,10 @@ def main(args: list[str] | None = None) -> int:
     except (ConfigError, InvalidParameterTypeException, InvalidParameterValueException) as err:
         rclpy.logging.get_logger(NODE_NAME).fatal(f'invalid configuration: {err}')
         status = 2
+    except _rclpy.RCLError:
+        # Ctrl-C shuts the context down between a tick's start and its publish: not an error.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
