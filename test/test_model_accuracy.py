@@ -32,3 +32,16 @@ def test_transmission_error_within_one_nanometre(case: str, method: str) -> None
         assert sim.min_gap.min() < 0  # the case does separate
     assert np.abs(traj.te - ref.te).max() < 1e-9
     assert np.abs(traj.mesh - ref.state[:, :4] @ sim.mechanism.projection.T).max() < 1e-9
+
+
+def test_external_load_composition_within_one_nanometre() -> None:
+    """External load (force and viscous friction): the composed exponential steps at 5 us."""
+    overrides = ['load.mode=external', 'load.force=-1000', 'load.viscous=50', 'preload.delta1=4e-6',
+                 'integrator.time_step=5e-6']
+    sim = Simulator.from_config(load_config(overrides=overrides))
+    y0 = sim.y.copy()
+    traj = sim.run(0.01, 1e-5)
+    ref = reference_solution(sim.mechanism, y0, traj.time, torque=sim.torque, rack_force=sim.rack_force,
+                             delta1=sim.delta1)
+    assert sim.step_counts[1] == 0  # all steps exponential: the composition is what is tested
+    assert np.abs(traj.te - ref.te).max() < 1e-9

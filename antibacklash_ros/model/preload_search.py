@@ -113,16 +113,22 @@ def default_duration(mech: Mechanism, speed: float, criterion: SeparationCriteri
     return window + (settle if criterion is SeparationCriterion.STEADY else 0.0)
 
 
+SEARCH_STEP = 2.5e-6
+"""Longest step of a preload search [s]: separation is judged at step ends, and the
+elastic modes (10-19 kHz) dip between 10 us samples (1.872 against 1.883 um)."""
+
+
 def simulator_for(config: Config, speed: float | None = None) -> Simulator:
     """A simulator of ``config`` (integrator, initial position, load) at ``speed`` [rad/s].
 
     Building one costs more than a short run (the exponential integrator
     tabulates its steps), so a search builds it once and resets it per run.
+    Its step is ``integrator.time_step`` but at most :data:`SEARCH_STEP`.
     """
     speed = config.initial.speed if speed is None else float(speed)
     integ = config.integrator
     return Simulator(
-        Mechanism.from_config(config), integ.time_step, torque=config.input.torque,
+        Mechanism.from_config(config), min(integ.time_step, SEARCH_STEP), torque=config.input.torque,
         delta1=config.preload.delta1, rack_force=config.load.force, speed=speed,
         position=config.initial.position, method=integ.method, fallback_step=integ.fallback_step,
     )
