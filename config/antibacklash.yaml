@@ -35,6 +35,7 @@
         transition: 0.02  # wave: width of the smoothed contact switch, fraction of a mesh cycle (assumed)
         table_file: ''  # table: CSV file, two columns (abscissa, stiffness in N/m)
         table_abscissa: fraction  # table: first column is 'fraction' of a mesh cycle or 'roll_angle' in rad
+        geometry_contact_ratio: 0.0  # geometry: impose this contact ratio (the paper states 1.97); 0 = from the tooth geometry
         samples: 256  # samples per mesh cycle of the periodic spline
       rack_pinion:
         model: wave  # constant, wave, table or geometry
@@ -44,6 +45,7 @@
         transition: 0.02  # wave: width of the smoothed contact switch, fraction of a mesh cycle (assumed)
         table_file: ''  # table: CSV file, two columns (abscissa, stiffness in N/m)
         table_abscissa: fraction  # table: first column is 'fraction' of a mesh cycle or 'roll_angle' in rad
+        geometry_contact_ratio: 0.0  # geometry: impose this contact ratio (the paper states 1.97); 0 = from the tooth geometry
         samples: 256  # samples per mesh cycle of the periodic spline
       phases: [0.0, 0.0, 0.0, 0.0]  # phase of meshes 12, 13, 24, 34 as a fraction of a mesh cycle
     damping:

@@ -117,3 +117,20 @@ def test_dump_round_trips() -> None:
 
     config = replace_fields(Config(), {'preload.delta1': 1.25e-6, 'stiffness.phases': [0, 0.5, 0.25, 0.75]})
     assert config_from_mapping(yaml.safe_load(dump_ros_parameters(config))) == config
+
+
+def test_geometry_contact_ratio_can_be_imposed() -> None:
+    """stiffness.*.geometry_contact_ratio: two pairs carry for eps - 1 of the geometry's cycle."""
+    import warnings
+
+    from antibacklash_ros.model.geometry_adapter import mesh_cycles
+
+    config = load_config(overrides=['stiffness.pinion_pinion.geometry_contact_ratio=1.97'])
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')  # the 24-tooth pinion at 14.5 deg is undercut
+        pp, rp = mesh_cycles(config)
+    assert pp.contact_ratio == pytest.approx(1.97)
+    assert np.mean(pp.double_contact) == pytest.approx(0.97, abs=0.01)
+    assert rp.contact_ratio == pytest.approx(rp.geometric_contact_ratio)
+    with pytest.raises(ConfigError, match='geometry_contact_ratio'):
+        load_config(overrides=['stiffness.rack_pinion.geometry_contact_ratio=0.5'])

@@ -101,6 +101,10 @@ class MeshStiffnessConfig:
         'fraction', 'text', "table: first column is 'fraction' of a mesh cycle or 'roll_angle' in rad",
         choices=TABLE_ABSCISSAE,
     )
+    geometry_contact_ratio: float = param(
+        0.0, '', 'geometry: impose this contact ratio (the paper states 1.97); 0 = from the tooth geometry',
+        low=0.0, high=3.0,
+    )
     samples: int = param(256, '', 'samples per mesh cycle of the periodic spline', low=8, high=65536)
 
 
@@ -305,6 +309,11 @@ def check_consistency(config: Config) -> None:
             raise ConfigError(
                 f'stiffness.{name}.transition = {mesh.transition:g}: must be smaller than the '
                 f'shorter contact zone, {zone:g} of a cycle for contact_ratio {mesh.contact_ratio:g}'
+            )
+        if 0.0 < mesh.geometry_contact_ratio <= 1.0:
+            raise ConfigError(
+                f'stiffness.{name}.geometry_contact_ratio = {mesh.geometry_contact_ratio:g}: must be 0 '
+                '(from the geometry) or above 1'
             )
         if mesh.model == 'table' and not mesh.table_file:
             raise ConfigError(f"stiffness.{name}.table_file = '': model 'table' needs a CSV file")

@@ -39,8 +39,11 @@ def rack_geometry(pinion: PinionConfig, rack: RackConfig) -> Rack:
 def mesh_cycles(config: Config) -> tuple[MeshStiffnessCycle, MeshStiffnessCycle]:
     """Pinion-pinion and rack-pinion stiffness over a mesh cycle from the gear data."""
     gear = spur_gear(config.pinion)
-    pp = gear_mesh_stiffness(gear, gear, n_samples=720)
-    rp = rack_mesh_stiffness(gear, rack_geometry(config.pinion, config.rack), n_samples=720)
+    ratios = [getattr(config.stiffness, kind).geometry_contact_ratio or None
+              for kind in ('pinion_pinion', 'rack_pinion')]
+    pp = gear_mesh_stiffness(gear, gear, n_samples=720, contact_ratio=ratios[0])
+    rp = rack_mesh_stiffness(gear, rack_geometry(config.pinion, config.rack), n_samples=720,
+                             contact_ratio=ratios[1])
     return pp, rp
 
 
