@@ -122,3 +122,16 @@ def test_rack_end_stop_holds_the_rack() -> None:
     x = sim.y[3]
     assert 0.001 < x < 0.001 + 2 * 200 / 1e8 + 1e-6
     assert abs(sim.y[7]) < 1e-3
+
+
+def test_chunked_run_yields_the_same_samples() -> None:
+    """iter_run in chunks gives run's samples; thinning chunks equals thinning the whole."""
+    whole = simulator('input.torque=10').run(0.004, 1e-5)
+    parts = list(simulator('input.torque=10').iter_run(0.004, 1e-5, chunk_rows=37))
+    joined = type(whole).concatenate(parts)
+    assert np.array_equal(joined.time, whole.time) and np.array_equal(joined.state, whole.state)
+    offset, thinned = 0, []
+    for part in parts:
+        thinned.append(part.every(7, offset))
+        offset += len(part)
+    assert np.array_equal(type(whole).concatenate(thinned).te, whole.te[::7])

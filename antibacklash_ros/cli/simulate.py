@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from antibacklash_ros.model.simulator import Simulator, Trajectory
+
 from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
 
 if TYPE_CHECKING:
     import argparse
+
+PLOT_POINTS = 200_000
+"""Most samples drawn in a plot; longer runs are thinned evenly for it (the CSV keeps all)."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -46,29 +52,40 @@ def run(args: argparse.Namespace) -> int:
         from antibacklash_ros.cli.bag import run_scenario_bag
 
         return run_scenario_bag(args, config)
-    from antibacklash_ros.model.simulator import Simulator
-
     sim = Simulator.from_config(config)
     profile = _torque_profile(args, config)
     progress = Progress('simulating')
+    csv = _CsvStream(Path(args.out)) if args.out else None
+    kept: list[Trajectory] = []  # for the plot: at most PLOT_POINTS samples
+    every = max(1, math.ceil(config.simulation.duration / config.simulation.output_interval / PLOT_POINTS))
+    samples, te_min, te_max, t_end = 0, math.inf, -math.inf, 0.0
     try:
-        traj = sim.run(config.simulation.duration, config.simulation.output_interval,
-                       torque_profile=profile, progress=progress)
+        for part in sim.iter_run(config.simulation.duration, config.simulation.output_interval,
+                                 torque_profile=profile, progress=progress):
+            if not len(part):
+                continue
+            if csv is not None:
+                csv.write(part)
+            if args.plot:
+                kept.append(part.every(every, offset=samples))
+            samples += len(part)
+            te_min, te_max, t_end = min(te_min, part.te.min()), max(te_max, part.te.max()), part.time[-1]
+        if csv is not None:
+            csv.close()
     finally:
         progress.done()
-    if args.out:
-        _write_csv(Path(args.out), traj)
+        if csv is not None:
+            csv.discard()
     if args.plot:
         from antibacklash_ros.cli.plots import transmission_errors
 
         label = f'$\\delta_1$ = {config.preload.delta1 * 1e6:g} µm'
-        transmission_errors({label: traj}, args.plot,
+        transmission_errors({label: Trajectory.concatenate(kept)}, args.plot,
                             f'T = {config.input.torque:g} N m, {config.initial.speed * 30 / np.pi:.0f} rpm')
     gap = sim.min_gap + 0.0
     separated = ', '.join(m for m, g in zip(('12', '13', '24', '34'), gap) if g < -1e-12) or 'none'
-    print(f'simulated {traj.time[-1]:.6g} s, {len(traj)} samples; TE {traj.te.min() * 1e6:.4f} .. '
-          f'{traj.te.max() * 1e6:.4f} um; min(delta + x) per mesh {np.array2string(gap * 1e6, precision=4)} um; '
-          f'separated meshes: {separated}')
+    print(f'simulated {t_end:.6g} s, {samples} samples; TE {te_min * 1e6:.4f} .. {te_max * 1e6:.4f} um; '
+          f'min(delta + x) per mesh {np.array2string(gap * 1e6, precision=4)} um; separated meshes: {separated}')
     for target in (args.out, args.plot):
         if target:
             print(f'wrote {target}')
@@ -97,12 +114,25 @@ def _torque_profile(args: argparse.Namespace, config):
     return None
 
 
-def _write_csv(path: Path, traj) -> None:
-    """Write the trajectory with a header row; the file appears only when complete."""
-    tmp = path.with_name(path.name + '.partial')
-    header = ','.join(traj.CSV_COLUMNS)
-    try:
-        np.savetxt(tmp, traj.csv_rows(), delimiter=',', header=header, comments='', fmt='%.17g')
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
+class _CsvStream:
+    """CSV written chunk by chunk to ``NAME.partial``; renamed to ``NAME`` only when complete."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.tmp = path.with_name(path.name + '.partial')
+        self.file = self.tmp.open('w', encoding='utf-8')
+        self.file.write(','.join(Trajectory.CSV_COLUMNS) + '\n')
+
+    def write(self, part: Trajectory) -> None:
+        """Append the rows of a chunk (full precision)."""
+        np.savetxt(self.file, part.csv_rows(), delimiter=',', fmt='%.17g')
+
+    def close(self) -> None:
+        """Finish the file and put it in place."""
+        self.file.close()
+        self.tmp.replace(self.path)
+
+    def discard(self) -> None:
+        """Remove what is left of an unfinished file."""
+        self.file.close()
+        self.tmp.unlink(missing_ok=True)

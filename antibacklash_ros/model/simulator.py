@@ -19,7 +19,7 @@ from antibacklash_ros.model.exponential import frozen_step_table, rolling_step_t
 from antibacklash_ros.model.mechanism import LoadMode, Mechanism
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterator
 
     from antibacklash_ros.config.schema import Config
 
@@ -64,6 +64,12 @@ class Trajectory:
     def csv_rows(self) -> np.ndarray:
         """Return the rows of :attr:`CSV_COLUMNS`."""
         return np.column_stack([self.time, self.state[:, :4], self.mesh, self.te])
+
+    def every(self, step: int, offset: int = 0) -> Trajectory:
+        """Every ``step``-th sample, counting from a global sample index ``offset``."""
+        start = (-offset) % step
+        fields = ('time', 'state', 'mesh', 'mesh_rate', 'force', 'te')
+        return Trajectory(*(getattr(self, f)[start::step] for f in fields))
 
     @staticmethod
     def concatenate(parts: list[Trajectory]) -> Trajectory:
@@ -399,10 +405,27 @@ class Simulator:
         Returns:
             The samples, the initial state first.
         """
+        return Trajectory.concatenate(
+            list(self.iter_run(duration, record_interval, torque_profile, chunk_rows, progress))
+        )
+
+    def iter_run(
+        self,
+        duration: float,
+        record_interval: float,
+        torque_profile: Callable[[np.ndarray], np.ndarray] | None = None,
+        chunk_rows: int = 20000,
+        progress: Callable[[float], None] | None = None,
+    ) -> Iterator[Trajectory]:
+        """As :meth:`run`, but yield the samples chunk by chunk (bounded memory).
+
+        Yields:
+            The initial state, then up to ``chunk_rows`` samples at a time.
+        """
         every = max(1, round(record_interval / self.time_step))
         total = self._steps_until(duration)
         self._target -= duration  # advance_steps below moves the target
-        parts = [self._trajectory(np.array([self.time]), self._initial_row())]
+        yield self._trajectory(np.array([self.time]), self._initial_row())
         done = 0
         while done < total:
             n = min(total - done, chunk_rows * every)
@@ -410,11 +433,10 @@ class Simulator:
             if torque_profile is not None:
                 t = (self.steps + np.arange(n)) * self.time_step
                 profile = np.asarray(torque_profile(t), dtype=float)
-            parts.append(self.advance_steps(n, every, profile))
+            yield self.advance_steps(n, every, profile)
             done += n
             if progress is not None:
                 progress(done / total)
-        return Trajectory.concatenate(parts)
 
     def _initial_row(self) -> np.ndarray:
         row = np.empty((1, kernel.RECORD_WIDTH))
