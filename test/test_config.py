@@ -40,6 +40,7 @@ def test_plain_mapping_and_parameter_file_are_the_same() -> None:
         ('stiffness.phases=[0, 0.5]', ['stiffness.phases', '4 numbers']),
         ('pinion.colour=red', ['pinion.colour', 'no such configuration field']),
         ('travel.minimum=0.2', ['travel.minimum', 'travel.maximum']),
+        ('load.coulomb=1e6', ['load.coulomb', 'load.coulomb_velocity', 'too stiff']),
     ],
 )
 def test_bad_values_are_rejected_naming_field_value_and_range(override: str, words: list[str]) -> None:

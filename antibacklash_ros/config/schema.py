@@ -317,6 +317,20 @@ def check_consistency(config: Config) -> None:
             )
         if mesh.model == 'table' and not mesh.table_file:
             raise ConfigError(f"stiffness.{name}.table_file = '': model 'table' needs a CSV file")
+    load = config.load
+    if load.coulomb > 0:
+        # Smoothed Coulomb friction acts as a damper of slope F_c / v_c near v = 0; explicit RK4
+        # is stable only while h (F_c / v_c) / m < 2.78.
+        step = config.integrator.fallback_step if config.integrator.method == 'exponential' \
+            else config.integrator.time_step
+        rate = load.coulomb / load.coulomb_velocity / config.rack.mass
+        if rate * step > 2.0:
+            v_min = load.coulomb * step / (2.0 * config.rack.mass)
+            raise ConfigError(
+                f'load.coulomb = {load.coulomb:g} N with load.coulomb_velocity = {load.coulomb_velocity:g} '
+                f'm/s is too stiff for the RK4 step {step:g} s: raise load.coulomb_velocity to at least '
+                f'{v_min:.3g} m/s or shorten the step'
+            )
     if config.travel.minimum >= config.travel.maximum:
         raise ConfigError(
             f'travel.minimum = {config.travel.minimum:g} must be below travel.maximum = '
