@@ -9,10 +9,22 @@ m, rad/s, m/s. The equations are those of ``shared/MODEL.md``:
     I3 theta3'' = R3 F13 - R3 F34
     m  x''      = -F24 + F34 + F_rack
 
-Everything the loop needs is packed by :func:`pack` into a float array (see
-the ``P_*`` indices) and a stiffness-coefficient array, so that the loop runs
-without Python objects. Inputs are held constant over each step (zero-order
-hold), given as arrays per step or of length 1 for a constant.
+Each step of :func:`run` is one of:
+
+* a lattice step: the exact step of the time-periodic system from a table row,
+  when the load is the constant-speed case and a mesh cycle is a whole number
+  of steps (the roll then visits the same rows cycle after cycle);
+* a rolling step: the same, interpolated between 4096 rolls per cycle;
+* a composed step: three exponential midpoint steps with frozen stiffness
+  (Yoshida's fourth-order composition) for any other linear load;
+* RK4 substeps wherever the model is not linear (a mesh separated, Coulomb
+  friction, an end stop near), also throughout with ``integrator.method: rk4``.
+
+The tables come from :mod:`antibacklash_ros.model.exponential`. Everything the
+loop needs is packed by :func:`pack` into a float array (see the ``P_*``
+indices) and a stiffness-coefficient array, so that the loop runs without
+Python objects. Inputs are held constant over each step (zero-order hold),
+given as arrays per step or of length 1 for a constant.
 """
 
 from __future__ import annotations
@@ -175,25 +187,6 @@ def _accelerations(
     a3 = (r3 * f13 - r3 * f34) / p[P_I + 2]
     a4 = (-f24 + f34 + f_rack) / p[P_M]
     return a1, a2, a3, a4
-
-
-@njit(cache=True, error_model='numpy')
-def derivatives(
-    y: np.ndarray,
-    p: np.ndarray,
-    coef: np.ndarray,
-    sizes: np.ndarray,
-    torque: float,
-    rack_force: float,
-    delta1: float,
-    dy: np.ndarray,
-) -> None:
-    """Write dy/dt of state ``y`` [rad/s, m/s, rad/s^2, m/s^2] into ``dy``."""
-    a = _accelerations(p, coef, sizes, y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7],
-                       torque, rack_force, delta1)
-    for j in range(4):
-        dy[j] = y[4 + j]
-        dy[4 + j] = a[j]
 
 
 @njit(cache=True, error_model='numpy')

@@ -218,15 +218,10 @@ class Mechanism:
         on one clock, which the exponential integrator relies on.
 
         Args:
-            q: Array (..., 4) of theta1, theta2, theta3 [rad], x [m]; or (..., 3) of
-                pinion roll angles, taken as rigid motion of pinion 1.
+            q: Array (..., 4) of theta1, theta2, theta3 [rad], x [m].
 
         Returns:
             Array (..., 4): k12, k13, k24, k34.
         """
-        q = np.asarray(q, dtype=float)
-        if q.shape[-1] == 3:
-            u = q[..., 0] * self.radii[0] / self.circular_pitch
-        else:
-            u = self.mesh_fraction(q)
+        u = self.mesh_fraction(q)
         return np.stack([self.splines[i](u + self.phases[i]) for i in range(4)], axis=-1)
