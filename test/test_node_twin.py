@@ -10,7 +10,7 @@ import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from node_support import CONSTANT_STIFFNESS, FAST, K_PP, K_RP, R, Probe, TwinProcess, steady_te
+from node_support import CONSTANT_STIFFNESS, FAST, K_PP, K_RP, Probe, R, TwinProcess, steady_te
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Int8MultiArray
 from std_srvs.srv import SetBool, Trigger

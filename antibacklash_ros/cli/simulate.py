@@ -8,9 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from antibacklash_ros.model.simulator import Simulator, Trajectory
-
 from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
+from antibacklash_ros.model.simulator import Simulator, Trajectory
 
 if TYPE_CHECKING:
     import argparse

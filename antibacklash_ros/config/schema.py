@@ -273,7 +273,8 @@ class TopicsConfig:
     mesh_states: str = param('mesh_states', 'text',
                              'out: sensor_msgs/JointState of the meshes (x [m], dx/dt [m/s], F [N])')
     contact: str = param('contact', 'text',
-                         'out: std_msgs/Int8MultiArray contact of meshes 12, 13, 24, 34 (1 drive, 0 separated, -1 back)')
+                         'out: std_msgs/Int8MultiArray contact of meshes 12, 13, 24, 34 '
+                         '(1 drive, 0 separated, -1 back)')
 
 
 @dataclass(frozen=True)
