@@ -72,7 +72,10 @@ def record_live(out: Path, storage: str = 'sqlite3', torques: tuple[float, ...] 
         RuntimeError: When a child fails or the topics do not connect in time.
     """
     log_dir = log_dir or out.parent
-    env = dict(os.environ)
+    # A domain of its own: a twin left over from another test (still shutting down) must not
+    # publish into the recording.
+    domain = 1 + (int(os.environ.get('ROS_DOMAIN_ID', '0')) + 50) % 101
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     rec_log = open(log_dir / 'recorder.log', 'wb')  # noqa: SIM115
     node_log = open(log_dir / 'twin.log', 'wb')  # noqa: SIM115
     recorder = subprocess.Popen(
@@ -81,7 +84,7 @@ def record_live(out: Path, storage: str = 'sqlite3', torques: tuple[float, ...] 
         cwd=REPO, env=env, stdout=rec_log, stderr=subprocess.STDOUT)
     twin = None
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node(f'bag_probe_{os.getpid()}', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)

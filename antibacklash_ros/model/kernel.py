@@ -300,52 +300,6 @@ def _apply(lo: np.ndarray, hi: np.ndarray, a: float, nq: np.ndarray, wq: np.ndar
     z[7] = e7 + o7
 
 
-@njit(cache=True, error_model='numpy', fastmath={'contract'})
-def _apply_row(lo: np.ndarray, nq: np.ndarray, wq: np.ndarray, z: np.ndarray) -> None:
-    """z[:8] <- lo z for one tabulated step ``lo`` (TABLE_WIDTH), as :func:`_apply` without blending.
-
-    The rigid-body displacement ``n r`` is taken out of the positions before the
-    product and put back after (a step leaves it unchanged), so that rounding
-    scales with the mesh deflections and not with the distance travelled.
-    """
-    rigid = wq[0] * z[0] + wq[1] * z[1] + wq[2] * z[2] + wq[3] * z[3]
-    for i in range(4):
-        z[i] -= nq[i] * rigid
-    # Two partial sums per row halve the dependency chain of the products.
-    e0 = e1 = e2 = e3 = e4 = e5 = e6 = e7 = 0.0
-    o0 = o1 = o2 = o3 = o4 = o5 = o6 = o7 = 0.0
-    for c in range(0, 11, 2):
-        zc = z[c]
-        k = 8 * c
-        e0 += lo[k] * zc
-        e1 += lo[k + 1] * zc
-        e2 += lo[k + 2] * zc
-        e3 += lo[k + 3] * zc
-        e4 += lo[k + 4] * zc
-        e5 += lo[k + 5] * zc
-        e6 += lo[k + 6] * zc
-        e7 += lo[k + 7] * zc
-    for c in range(1, 11, 2):
-        zc = z[c]
-        k = 8 * c
-        o0 += lo[k] * zc
-        o1 += lo[k + 1] * zc
-        o2 += lo[k + 2] * zc
-        o3 += lo[k + 3] * zc
-        o4 += lo[k + 4] * zc
-        o5 += lo[k + 5] * zc
-        o6 += lo[k + 6] * zc
-        o7 += lo[k + 7] * zc
-    z[0] = e0 + o0 + nq[0] * rigid
-    z[1] = e1 + o1 + nq[1] * rigid
-    z[2] = e2 + o2 + nq[2] * rigid
-    z[3] = e3 + o3 + nq[3] * rigid
-    z[4] = e4 + o4
-    z[5] = e5 + o5
-    z[6] = e6 + o6
-    z[7] = e7 + o7
-
-
 @njit(cache=True, error_model='numpy')
 def _exponential_substep(
     tables: np.ndarray, table: int, cells: int, dt: float, wq: np.ndarray, nq: np.ndarray,
@@ -463,7 +417,7 @@ def run(
                 # at the speed the table was built for (the rigid speed is invariant).
                 if rolling:
                     if site >= 0:
-                        _apply_row(lattice[site], nq, wq, z)
+                        _apply(lattice[site], lattice[site], 0.0, nq, wq, z)
                     else:
                         _exponential_substep(tables, 2, cells, 0.0, wq, nq, inv_pitch, z)
                     # Keep the invariant rigid speed exactly (rounding would make it drift).
