@@ -28,6 +28,13 @@ from antibacklash_ros.bag.errors import BagError
 from antibacklash_ros.bag.messages import NS_PER_S
 from antibacklash_ros.bag.reader import CommandKind
 from antibacklash_ros.model.simulator import Simulator
+from antibacklash_ros.node.commands import (
+    CommandError,
+    CommandLimits,
+    check_preload,
+    check_rack_force,
+    check_torque,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -99,16 +106,17 @@ class ReplaySummary:
     simulated: float
 
 
+_CHECKS = {CommandKind.TORQUE: check_torque, CommandKind.PRELOAD: check_preload,
+           CommandKind.RACK_FORCE: check_rack_force}
+
+
 def accepts(config: Config, kind: CommandKind, value: float) -> bool:
-    """True when the node would accept a command (finite and within ``input.max_*``)."""
-    if not math.isfinite(value):
+    """True when the node would accept a command: its own checks (node/commands.py)."""
+    try:
+        _CHECKS[kind](value, CommandLimits.from_config(config))
+    except CommandError:
         return False
-    limits = config.input
-    if kind is CommandKind.TORQUE:
-        return abs(value) <= limits.max_torque
-    if kind is CommandKind.PRELOAD:
-        return 0.0 <= value <= limits.max_preload
-    return abs(value) <= limits.max_rack_force
+    return True
 
 
 def _apply(sim: Simulator, kind: CommandKind, value: float) -> None:
