@@ -78,6 +78,11 @@ This module is the generic kernel; :mod:`~antibacklash_ros.model.specialize` com
 source with the sizes of a mechanism written here, so that the small loops (n bodies, m
 elements) have constant trip counts that the compiler unrolls (2-3 times faster)."""
 
+_FIXED_ROWS = 2 * SHAPE[0] + 3 * SHAPE[1] if SHAPE[0] >= 0 else -1
+"""Extended rows (state, gaps, rates, accelerations) of a specialised kernel without a friction body."""
+_FIXED_SIZE = 2 * SHAPE[0] + SHAPE[2] + SHAPE[3] if SHAPE[0] >= 0 else -1
+"""Entries of the augmented vector [q, q', x] of a specialised kernel."""
+
 STATUS_OK = 0
 STATUS_DIVERGED = 1
 STATUS_NEED_TABLE = 2
@@ -523,7 +528,21 @@ def expm_scaled(a: np.ndarray, n: int, tau: float, out: np.ndarray) -> None:
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, inline='always')
 def apply_row(row: np.ndarray, z: np.ndarray, rows: int, size: int, out: np.ndarray) -> None:
-    """out[:rows] <- M z for a tabulated row M (rows x size, column by column)."""
+    """out[:rows] <- M z for a tabulated row M (rows x size, column by column).
+
+    Each entry is summed over the columns in order, one fused multiply-add per column, in both
+    forms below, so they give the same bits. With the sizes fixed (a specialised kernel, the
+    extended rows without a friction body) the loops are unrolled and each row is kept in a
+    register; with sizes read at run time the rows are swept column by column instead (the
+    compiler vectorises that one and not the other: ``benchmarks/bench_integrator.py``).
+    """
+    if _FIXED_ROWS > 0 and rows == _FIXED_ROWS and size == _FIXED_SIZE:
+        for r in range(_FIXED_ROWS):
+            acc = 0.0
+            for c in range(_FIXED_SIZE):
+                acc += row[c * _FIXED_ROWS + r] * z[c]
+            out[r] = acc
+        return
     for r in range(rows):
         out[r] = 0.0
     for c in range(size):
@@ -536,7 +555,16 @@ def apply_row(row: np.ndarray, z: np.ndarray, rows: int, size: int, out: np.ndar
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, inline='always')
 def apply_blend(lo: np.ndarray, hi: np.ndarray, a: float, z: np.ndarray, rows: int, size: int,
                 out: np.ndarray) -> None:
-    """out[:rows] <- ((1 - a) lo + a hi) z: a row interpolated between two tabulated rolls."""
+    """out[:rows] <- ((1 - a) lo + a hi) z: a row interpolated between two tabulated rolls (summed
+    as in :func:`apply_row`)."""
+    if _FIXED_ROWS > 0 and rows == _FIXED_ROWS and size == _FIXED_SIZE:
+        for r in range(_FIXED_ROWS):
+            acc = 0.0
+            for c in range(_FIXED_SIZE):
+                k = c * _FIXED_ROWS + r
+                acc += (lo[k] + a * (hi[k] - lo[k])) * z[c]
+            out[r] = acc
+        return
     for r in range(rows):
         out[r] = 0.0
     for c in range(size):
