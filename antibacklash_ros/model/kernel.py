@@ -1696,6 +1696,87 @@ def outputs(fp: np.ndarray, ip: np.ndarray, cs: np.ndarray, y: np.ndarray, x: np
 
 # The loop ----------------------------------------------------------------------------------------
 
+@njit(cache=True, error_model='numpy', inline='always')
+def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.ndarray, site: int, inputs: np.ndarray,
+                  held: np.ndarray, rigid_out: bool, cs: np.ndarray, y: np.ndarray, y_new: np.ndarray, z: np.ndarray, ext: np.ndarray,
+                  g: np.ndarray, min_gap: np.ndarray, h: float, step: int, stop: int) -> tuple[int, int]:
+    """Fast lattice steps one after another, from ``step`` while the next one is fast, up to ``stop``.
+
+    The same operations as a fast step of :func:`run` (one tabulated row, the gap checks, the
+    rigid speed kept), without the bookkeeping a step of any kind needs there; it stops before a
+    step whose inputs differ from ``held``, whose gap check fails or whose state is not finite,
+    and :func:`run` takes that step itself. Needs: LATTICE tables, no friction body, no gap
+    errors (the inputs are then the held ones), the carried start valid.
+
+    Returns:
+        ``(step reached, lattice site there)``.
+    """
+    n = _N(ip)
+    m = _M(ip)
+    rows = 2 * n
+    nx = _NX(ip)
+    size = _S(ip)
+    ext_rows = 2 * n + 3 * m
+    kinds = ip[I_KIND]
+    b_b = block(ip, F_BACKLASH)
+    b_n = block(ip, F_RIGID)
+    b_pn = block(ip, F_RIGID_GAP)
+    omega = tpar[T_OMEGA]
+    speed = tpar[T_SPEED]
+    sites = int(tpar[T_SITES])
+    za, zda, zdda = g[G_ZA], g[G_ZDA], g[G_ZDDA]
+    zb, zdb, zddb = g[G_ZB], g[G_ZDB], g[G_ZDDB]
+    while step < stop:
+        src = inputs[step] if inputs.shape[0] > 1 else inputs[0]
+        same = True
+        for k in range(nx):
+            if src[k] != held[k]:
+                same = False
+        if not same:
+            break
+        r0 = rigid_of(fp, ip, y)
+        rig = r0 if rigid_out else 0.0
+        _load(fp, ip, y, held, z, rig)
+        apply_row(table[site], z, ext_rows, size, ext)
+        for i in range(n):
+            y_new[i] = ext[i] + fp[b_n + i] * rig
+            y_new[n + i] = ext[n + i]
+        for e in range(m):
+            zb[e] = ext[rows + e] + fp[b_pn + e] * rig
+            zdb[e] = ext[rows + m + e]
+            zddb[e] = ext[rows + 2 * m + e]
+        fast = True
+        for e in range(m):
+            res, lowest = check_interval(ip[kinds + e], cs[e], fp[b_b + e], za[e], zda[e], zdda[e], zb[e],
+                                         zdb[e], zddb[e], h, omega)
+            if res != CHECK_OK:
+                fast = False
+                break
+            if lowest < min_gap[e]:
+                min_gap[e] = lowest
+        if not fast:
+            break
+        drift = speed - rigid_rate_of(fp, ip, y_new)
+        for i in range(n):
+            y_new[n + i] += fp[b_n + i] * drift
+        for i in range(rows):
+            if not math.isfinite(y_new[i]):
+                fast = False
+        if not fast:
+            break
+        for i in range(rows):
+            y[i] = y_new[i]
+        for e in range(m):
+            za[e] = zb[e]
+            zda[e] = zdb[e]
+            zdda[e] = zddb[e]
+        site += 1
+        if site == sites:
+            site = 0
+        step += 1
+    return step, site
+
+
 @njit(cache=True, error_model='numpy')
 def run(
     y: np.ndarray,
@@ -1817,7 +1898,27 @@ def run(
     vd_a = carry_s[0]
     code = _code(ip, cs)
     tabulated = mode != 2  # LATTICE and ROLLING: extended rows give the gaps directly
-    for step in range(n_steps):
+    # fast lattice steps in a row go through _lattice_lane: the same operations, less bookkeeping
+    lane = mode == 0 and sites > 0 and not rk4_only and body < 0 and err_in < 0
+    step = 0
+    while step < n_steps:
+        if lane and have_start and slot_of[code] >= 0:
+            stop = n_steps
+            if record_every > 0 and row < n_rows:
+                due = first_record  # the 1-based step after which the next row is recorded
+                if step + 1 > due:
+                    due += (step + 1 - due + record_every - 1) // record_every * record_every
+                stop = min(stop, due - 1)
+            if stop > step:
+                reached, site = _lattice_lane(fp, ip, tpar, full[slot_of[code]], site, inputs, x_prev,
+                                              not _stop_engaged(ip, cs), cs, y, y_new, z, ext, g, min_gap, h,
+                                              step, stop)
+                if reached > step:
+                    counts[COUNT_FAST] += reached - step
+                    vd_a = 0.0
+                    step = reached
+                    if step >= n_steps:
+                        break
         src = inputs[step] if inputs.shape[0] > 1 else inputs[0]
         for k in range(nx):
             x[k] = src[k]
@@ -2009,6 +2110,7 @@ def run(
                 outputs(fp, ip, cs, y, x, band, g, v, out[row])
                 # outputs overwrote the end rows of g: the start rows (za) are untouched
                 row += 1
+        step += 1
     for i in range(rows):
         carry_y[i] = y[i] if (have_start and status != STATUS_NEED_TABLE) else math.nan
     carry_s[0] = vd_a
