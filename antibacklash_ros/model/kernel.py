@@ -1697,9 +1697,21 @@ def outputs(fp: np.ndarray, ip: np.ndarray, cs: np.ndarray, y: np.ndarray, x: np
 # The loop ----------------------------------------------------------------------------------------
 
 @njit(cache=True, error_model='numpy', inline='always')
-def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.ndarray, site: int, inputs: np.ndarray,
-                  held: np.ndarray, rigid_out: bool, cs: np.ndarray, y: np.ndarray, y_new: np.ndarray, z: np.ndarray, ext: np.ndarray,
-                  g: np.ndarray, min_gap: np.ndarray, h: float, step: int, stop: int) -> tuple[int, int]:
+def _keep_rigid_speed(fp: np.ndarray, ip: np.ndarray, speed: float, y: np.ndarray) -> None:
+    """Set the rigid speed of a state to ``speed`` [m/s] exactly (constant-speed tables: rounding
+    would let it drift, and the lattice sites with it)."""
+    n = _N(ip)
+    b_n = block(ip, F_RIGID)
+    drift = speed - rigid_rate_of(fp, ip, y)
+    for i in range(n):
+        y[n + i] += fp[b_n + i] * drift
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.ndarray, site: int,
+                  inputs: np.ndarray, held: np.ndarray, rigid_out: bool, cs: np.ndarray, y: np.ndarray,
+                  y_new: np.ndarray, z: np.ndarray, ext: np.ndarray, g: np.ndarray, min_gap: np.ndarray,
+                  h: float, step: int, stop: int) -> tuple[int, int]:
     """Fast lattice steps one after another, from ``step`` while the next one is fast, up to ``stop``.
 
     The same operations as a fast step of :func:`run` (one tabulated row, the gap checks, the
@@ -1719,13 +1731,13 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
     ext_rows = 2 * n + 3 * m
     kinds = ip[I_KIND]
     b_b = block(ip, F_BACKLASH)
-    b_n = block(ip, F_RIGID)
-    b_pn = block(ip, F_RIGID_GAP)
     omega = tpar[T_OMEGA]
     speed = tpar[T_SPEED]
     sites = int(tpar[T_SITES])
     za, zda, zdda = g[G_ZA], g[G_ZDA], g[G_ZDDA]
     zb, zdb, zddb = g[G_ZB], g[G_ZDB], g[G_ZDDB]
+    now, then = y, y_new
+    swapped = False
     while step < stop:
         src = inputs[step] if inputs.shape[0] > 1 else inputs[0]
         same = True
@@ -1734,17 +1746,11 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
                 same = False
         if not same:
             break
-        r0 = rigid_of(fp, ip, y)
+        r0 = rigid_of(fp, ip, now)
         rig = r0 if rigid_out else 0.0
-        _load(fp, ip, y, held, z, rig)
+        _load(fp, ip, now, held, z, rig)
         apply_row(table[site], z, ext_rows, size, ext)
-        for i in range(n):
-            y_new[i] = ext[i] + fp[b_n + i] * rig
-            y_new[n + i] = ext[n + i]
-        for e in range(m):
-            zb[e] = ext[rows + e] + fp[b_pn + e] * rig
-            zdb[e] = ext[rows + m + e]
-            zddb[e] = ext[rows + 2 * m + e]
+        _unpack_extended(fp, ip, ext, rig, then, g, True)
         fast = True
         for e in range(m):
             res, lowest = check_interval(ip[kinds + e], cs[e], fp[b_b + e], za[e], zda[e], zdda[e], zb[e],
@@ -1756,16 +1762,15 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
                 min_gap[e] = lowest
         if not fast:
             break
-        drift = speed - rigid_rate_of(fp, ip, y_new)
-        for i in range(n):
-            y_new[n + i] += fp[b_n + i] * drift
+        _keep_rigid_speed(fp, ip, speed, then)
         for i in range(rows):
-            if not math.isfinite(y_new[i]):
+            if not math.isfinite(then[i]):
                 fast = False
         if not fast:
             break
-        for i in range(rows):
-            y[i] = y_new[i]
+        # the new state becomes the current one (the buffers change roles instead of a copy)
+        now, then = then, now
+        swapped = not swapped
         for e in range(m):
             za[e] = zb[e]
             zda[e] = zdb[e]
@@ -1774,6 +1779,9 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
         if site == sites:
             site = 0
         step += 1
+    if swapped:
+        for i in range(rows):
+            y[i] = now[i]
     return step, site
 
 
@@ -1870,8 +1878,6 @@ def run(
     ext = np.empty(ext_rows)
     kinds = ip[I_KIND]
     b_b = block(ip, F_BACKLASH)
-    b_n = block(ip, F_RIGID)
-    b_pn = block(ip, F_RIGID_GAP)
     sc = block(ip, F_SCALARS)
     ipt = fp[sc + S_INV_PITCH]
     v_sat = fp[sc + S_SATURATION]
@@ -1988,15 +1994,7 @@ def run(
                 else:
                     j, f = _cell(u_start, cells)
                     apply_blend(full[slot, j], full[slot, j + 1], f, z, ext_rows, _S(ip), ext)
-                for i in range(n):
-                    y_new[i] = ext[i] + fp[b_n + i] * rig
-                    y_new[n + i] = ext[n + i]
-                for e in range(m):
-                    zb[e] = ext[rows + e] + fp[b_pn + e] * rig
-                    zdb[e] = ext[rows + m + e]
-                    zddb[e] = ext[rows + 2 * m + e]
-                if body >= 0:
-                    vd_b = ext[rows + 3 * m]
+                vd_b = _unpack_extended(fp, ip, ext, rig, y_new, g, True)
             else:
                 ar = _rigid_acceleration(fp, ip, acc_a)
                 vr = rigid_rate_of(fp, ip, y)
@@ -2061,9 +2059,7 @@ def run(
         if tabulated and not band:
             # constant speed: keep the invariant rigid speed exactly (rounding would let it drift,
             # and the lattice sites with it)
-            drift = tpar[T_SPEED] - rigid_rate_of(fp, ip, y_new)
-            for i in range(n):
-                y_new[n + i] += fp[b_n + i] * drift
+            _keep_rigid_speed(fp, ip, tpar[T_SPEED], y_new)
         finite = True
         for i in range(rows):
             if not math.isfinite(y_new[i]):
