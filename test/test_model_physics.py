@@ -113,6 +113,24 @@ def test_chunked_advance_is_bit_identical() -> None:
     assert np.array_equal(chunked.y, whole.y)
 
 
+@pytest.mark.parametrize('overrides', [['preload.delta1=4e-6'], ['preload.delta1=0.5e-6'], ['preload.delta1=0']])
+def test_fast_steps_in_a_row_give_the_bits_of_steps_one_by_one(overrides: list[str]) -> None:
+    """The kernel takes fast lattice steps in a row through a lean loop of its own; a record due
+    after every step sends each step through the general loop instead. The two must agree bit
+    for bit (full contact, separations and a floating branch), at every recorded time."""
+    one_by_one = simulator(*overrides)
+    h = one_by_one.time_step
+    every = one_by_one.run(0.003, h)
+    in_rows = simulator(*overrides)
+    thinned = in_rows.run(0.003, 100 * h)
+    assert in_rows.counters['fast'] > 0.9 * 300
+    _, i, j = np.intersect1d(every.time, thinned.time, return_indices=True)
+    assert len(j) == len(thinned.time) == 4
+    assert np.array_equal(every.state[i], thinned.state[j])
+    assert np.array_equal(one_by_one.y, in_rows.y)
+    assert np.array_equal(one_by_one.min_gap, in_rows.min_gap)
+
+
 def test_rack_end_stop_holds_the_rack() -> None:
     """With travel limits, the rack driven by a load stops near the end instead of running away."""
     sim = simulator('load.mode=external', 'input.torque=0', 'load.force=200', 'initial.speed=0',
