@@ -113,11 +113,15 @@ def test_chunked_advance_is_bit_identical() -> None:
     assert np.array_equal(chunked.y, whole.y)
 
 
-@pytest.mark.parametrize('overrides', [['preload.delta1=4e-6'], ['preload.delta1=0.5e-6'], ['preload.delta1=0']])
-def test_fast_steps_in_a_row_give_the_bits_of_steps_one_by_one(overrides: list[str]) -> None:
-    """The kernel takes fast lattice steps in a row through a lean loop of its own; a record due
-    after every step sends each step through the general loop instead. The two must agree bit
-    for bit (full contact, separations and a floating branch), at every recorded time."""
+REGIMES_OF_THE_LANE = [['preload.delta1=4e-6'], ['preload.delta1=0.5e-6'], ['preload.delta1=0']]
+"""Full contact, separations and a floating branch: fast steps, blocks and walks."""
+
+
+@pytest.mark.parametrize('overrides', REGIMES_OF_THE_LANE)
+def test_records_do_not_change_the_steps_taken(overrides: list[str]) -> None:
+    """A record after every step (inside the kernel's K-step blocks too) and a record every
+    100 steps give the same bits at every common time and at the end: a record reads the state,
+    it never decides how the run is stepped."""
     one_by_one = simulator(*overrides)
     h = one_by_one.time_step
     every = one_by_one.run(0.003, h)
@@ -129,6 +133,30 @@ def test_fast_steps_in_a_row_give_the_bits_of_steps_one_by_one(overrides: list[s
     assert np.array_equal(every.state[i], thinned.state[j])
     assert np.array_equal(one_by_one.y, in_rows.y)
     assert np.array_equal(one_by_one.min_gap, in_rows.min_gap)
+
+
+@pytest.mark.parametrize('overrides', REGIMES_OF_THE_LANE)
+def test_block_steps_are_the_products_of_single_steps(overrides: list[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The kernel's K-step blocks are the exact product of the K tabulated steps: a run with
+    them follows the run without them (K = 1) to rounding over 5 ms (TE within 1e-15 m), through
+    the same contact changes, and differs from it in the last bits (the blocks are taken: their
+    products round otherwise). A near approach seen by a single step's check may pass a block's
+    (or the reverse), so the walked steps may differ by one or two."""
+    from antibacklash_ros.model import simulator as simulator_module
+
+    with_blocks = simulator(*overrides)
+    blocked = with_blocks.run(0.005, 1e-4)
+    monkeypatch.setattr(simulator_module, 'BLOCK', 1)
+    monkeypatch.setattr(simulator_module, '_TABLE_CACHE', {})
+    single = simulator(*overrides)
+    assert single._block_steps() == 1
+    stepped = single.run(0.005, 1e-4)
+    n = single.system.bodies
+    assert np.abs(blocked.te - stepped.te).max() < 1e-15  # [m]; about 1e-17 measured
+    assert np.abs(with_blocks.y[:n] - single.y[:n]).max() < 1e-13  # [m]: rack travel rounds at 1e-15
+    assert np.abs(with_blocks.y[n:] - single.y[n:]).max() < 1e-10  # [m/s]: 7e-12 measured
+    assert with_blocks.counters['events'] == single.counters['events']  # the same contact changes
+    assert not np.array_equal(with_blocks.y, single.y)
 
 
 def test_rack_end_stop_holds_the_rack() -> None:

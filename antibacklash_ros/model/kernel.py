@@ -93,10 +93,12 @@ COUNTERS = 6
 on the Taylor-evaluated solution (no table), located events (contact changes, friction
 band entries), Magnus steps walked because the stiffness varied sharply within them."""
 
-T_MODE, T_SITES, T_ORIGIN, T_CELLS, T_SUBSTEPS, T_SPEED, T_OMEGA = range(7)
+T_MODE, T_SITES, T_ORIGIN, T_CELLS, T_SUBSTEPS, T_SPEED, T_OMEGA, T_BLOCK = range(8)
 """Table parameters (``tpar``): layout (0 LATTICE, 1 ROLLING, 2 MG4), lattice sites N, roll of
 site 0 [cycles], cells G, sub-steps J, rigid speed of the constant-speed tables [m/s] (NaN for
-MG4), highest natural frequency [rad/s] (interpolation margins)."""
+MG4), highest natural frequency [rad/s] (interpolation margins), steps K of a block (LATTICE:
+rows N .. 2N - 1 of the full table are the exact K-step products from each site; 1: none)."""
+TPAR_SIZE = 8
 
 GRAZE = 1e-8
 """A gap that may come within this of a boundary [m] is examined exactly (walked)."""
@@ -1548,8 +1550,11 @@ def _rolling_piece(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, u0: float,
 
 @njit(cache=True, error_model='numpy')
 def build_lattice(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, speed: float, u0: float, sites: int,
-             substeps: int, breaks: np.ndarray, full: np.ndarray, fine: np.ndarray) -> None:
-    """Site j starts at roll u0 + j v h / p: sites follow the motion, whichever its sense."""
+             substeps: int, breaks: np.ndarray, full: np.ndarray, fine: np.ndarray, block_steps: int) -> None:
+    """Site j starts at roll u0 + j v h / p: sites follow the motion, whichever its sense.
+
+    With ``block_steps`` K > 1, rows N + j of ``full`` are the exact K-step products from site j
+    (the product of the steps of sites j .. j + K - 1, the lattice being periodic)."""
     n = _N(ip)
     size = 2 * n + _NW(ip) + _NS(ip)
     step_roll = speed * h * inv_pitch(fp, ip)
@@ -1557,6 +1562,7 @@ def build_lattice(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, s
     sub = np.empty((size, size))
     prod = np.empty((size, size))
     tmp = np.empty((size, size))
+    steps = np.empty((sites if block_steps > 1 else 0, size, size))
     for j in range(sites):
         for i in range(size):
             for k in range(size):
@@ -1574,6 +1580,20 @@ def build_lattice(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, s
                 for k in range(size):
                     prod[i, k] = tmp[i, k]
         _extend(fp, ip, state, prod, u0 + (j + 1) * step_roll, full[j])
+        if block_steps > 1:
+            steps[j] = prod
+    for j in range(sites if block_steps > 1 else 0):
+        prod[:, :] = steps[j]
+        for q in range(1, block_steps):
+            later = steps[(j + q) % sites]
+            for i in range(size):
+                for k in range(size):
+                    acc = 0.0
+                    for r in range(size):
+                        acc += later[i, r] * prod[r, k]
+                    tmp[i, k] = acc
+            prod[:, :] = tmp
+        _extend(fp, ip, state, prod, u0 + (j + block_steps) * step_roll, full[sites + j])
 
 
 @njit(cache=True, error_model='numpy')
@@ -1708,34 +1728,76 @@ def _keep_rigid_speed(fp: np.ndarray, ip: np.ndarray, speed: float, y: np.ndarra
 
 
 @njit(cache=True, error_model='numpy', inline='always')
+def _lattice_single(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.ndarray, x: np.ndarray,
+                    rigid_out: bool, speed: float, z: np.ndarray, ext: np.ndarray, y_new: np.ndarray,
+                    g: np.ndarray) -> None:
+    """One tabulated row applied: y_new and the end rows of g from y and the held inputs x (the
+    arithmetic of a fast step of :func:`run`; a block row gives K steps at once)."""
+    r0 = rigid_of(fp, ip, y)
+    rig = r0 if rigid_out else 0.0
+    _load(fp, ip, y, x, z, rig)
+    apply_row(table_row, z, 2 * _N(ip) + 3 * _M(ip), _S(ip), ext)
+    _unpack_extended(fp, ip, ext, rig, y_new, g, True)
+    _keep_rigid_speed(fp, ip, speed, y_new)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def _lattice_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.ndarray, x: np.ndarray,
+                 rigid_out: bool, speed: float, z: np.ndarray, ext: np.ndarray, y_new: np.ndarray,
+                 g: np.ndarray, cs: np.ndarray, min_gap: np.ndarray, dt: float, omega: float) -> bool:
+    """:func:`_lattice_single`, then whether it was fast: every gap stayed in its region over dt
+    and came near no boundary (:func:`check_interval`), and the state is finite."""
+    _lattice_single(fp, ip, table_row, y, x, rigid_out, speed, z, ext, y_new, g)
+    m = _M(ip)
+    kinds = ip[I_KIND]
+    b_b = block(ip, F_BACKLASH)
+    for e in range(m):
+        res, lowest = check_interval(ip[kinds + e], cs[e], fp[b_b + e], g[G_ZA, e], g[G_ZDA, e], g[G_ZDDA, e],
+                                     g[G_ZB, e], g[G_ZDB, e], g[G_ZDDB, e], dt, omega)
+        if res != CHECK_OK:
+            return False
+        if lowest < min_gap[e]:
+            min_gap[e] = lowest
+    for i in range(2 * _N(ip)):
+        if not math.isfinite(y_new[i]):
+            return False
+    return True
+
+
+@njit(cache=True, error_model='numpy', inline='always')
 def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.ndarray, site: int,
                   inputs: np.ndarray, held: np.ndarray, rigid_out: bool, cs: np.ndarray, y: np.ndarray,
-                  y_new: np.ndarray, z: np.ndarray, ext: np.ndarray, g: np.ndarray, min_gap: np.ndarray,
-                  h: float, step: int, stop: int) -> tuple[int, int]:
+                  y_new: np.ndarray, z: np.ndarray, ext: np.ndarray, g: np.ndarray, v: np.ndarray,
+                  min_gap: np.ndarray, h: float, step: int, stop: int, step0: int, record_every: int,
+                  due: int, out: np.ndarray, row: int, chain: np.ndarray) -> tuple[int, int, int]:
     """Fast lattice steps one after another, from ``step`` while the next one is fast, up to ``stop``.
 
     The same operations as a fast step of :func:`run` (one tabulated row, the gap checks, the
-    rigid speed kept), without the bookkeeping a step of any kind needs there; it stops before a
-    step whose inputs differ from ``held``, whose gap check fails or whose state is not finite,
-    and :func:`run` takes that step itself. Needs: LATTICE tables, no friction body, no gap
-    errors (the inputs are then the held ones), the carried start valid.
+    rigid speed kept), without the bookkeeping a step of any kind needs there. Where the global
+    step index is a multiple of the block K and the inputs are held over the next K steps, it
+    first tries one block row (K steps in one product, checked over K h); a record due inside
+    a block is the state of single rows from the block's start (records never change the steps
+    taken). It stops before a step whose inputs differ from ``held``, whose gap check fails or
+    whose state is not finite, and :func:`run` takes that step itself. Needs: LATTICE tables,
+    no friction body, no gap errors (the inputs are then the held ones), the carried start valid.
+
+    Args:
+        due: The 1-based step of this call after which the next row is recorded (records are
+            written while ``row`` < rows of ``out``).
+        chain: (2, 2n) scratch for the single rows inside a block.
 
     Returns:
-        ``(step reached, lattice site there)``.
+        ``(step reached, lattice site there, rows recorded so far)``.
     """
     n = _N(ip)
     m = _M(ip)
     rows = 2 * n
     nx = _NX(ip)
-    size = _S(ip)
-    ext_rows = 2 * n + 3 * m
-    kinds = ip[I_KIND]
-    b_b = block(ip, F_BACKLASH)
     omega = tpar[T_OMEGA]
     speed = tpar[T_SPEED]
     sites = int(tpar[T_SITES])
-    za, zda, zdda = g[G_ZA], g[G_ZDA], g[G_ZDDA]
-    zb, zdb, zddb = g[G_ZB], g[G_ZDB], g[G_ZDDB]
+    blk = int(tpar[T_BLOCK])
+    n_rows = out.shape[0]
     now, then = y, y_new
     swapped = False
     while step < stop:
@@ -1746,43 +1808,56 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
                 same = False
         if not same:
             break
-        r0 = rigid_of(fp, ip, now)
-        rig = r0 if rigid_out else 0.0
-        _load(fp, ip, now, held, z, rig)
-        apply_row(table[site], z, ext_rows, size, ext)
-        _unpack_extended(fp, ip, ext, rig, then, g, True)
-        fast = True
-        for e in range(m):
-            res, lowest = check_interval(ip[kinds + e], cs[e], fp[b_b + e], za[e], zda[e], zdda[e], zb[e],
-                                         zdb[e], zddb[e], h, omega)
-            if res != CHECK_OK:
-                fast = False
+        took = 0
+        if blk > 1 and (step0 + step) % blk == 0 and step + blk <= stop:
+            held_over = True
+            if inputs.shape[0] > 1:
+                for j in range(1, blk):
+                    for k in range(nx):
+                        if inputs[step + j, k] != held[k]:
+                            held_over = False
+            if held_over and _lattice_try(fp, ip, table[sites + site], now, held, rigid_out, speed, z, ext,
+                                          then, g, cs, min_gap, blk * h, omega):
+                took = blk
+        if took == 0:
+            if not _lattice_try(fp, ip, table[site], now, held, rigid_out, speed, z, ext, then, g, cs,
+                                min_gap, h, omega):
                 break
-            if lowest < min_gap[e]:
-                min_gap[e] = lowest
-        if not fast:
-            break
-        _keep_rigid_speed(fp, ip, speed, then)
-        for i in range(rows):
-            if not math.isfinite(then[i]):
-                fast = False
-        if not fast:
-            break
+            took = 1
         # the new state becomes the current one (the buffers change roles instead of a copy)
         now, then = then, now
         swapped = not swapped
         for e in range(m):
-            za[e] = zb[e]
-            zda[e] = zdb[e]
-            zdda[e] = zddb[e]
-        site += 1
-        if site == sites:
-            site = 0
-        step += 1
+            g[G_ZA, e] = g[G_ZB, e]
+            g[G_ZDA, e] = g[G_ZDB, e]
+            g[G_ZDDA, e] = g[G_ZDDB, e]
+        if record_every > 0 and row < n_rows and due <= step + took:
+            if due < step + took:  # inside a block: single rows from its start (in `then`)
+                for i in range(rows):
+                    chain[0, i] = then[i]
+                cur = 0
+                s = site
+                for j in range(1, took):
+                    _lattice_single(fp, ip, table[s], chain[cur], held, rigid_out, speed, z, ext,
+                                    chain[1 - cur], g)
+                    cur = 1 - cur
+                    s = s + 1 if s + 1 < sites else 0
+                    if step + j == due and row < n_rows:
+                        outputs(fp, ip, cs, chain[cur], held, False, g, v, out[row])
+                        row += 1
+                        due += record_every
+            if step + took == due and row < n_rows:
+                outputs(fp, ip, cs, now, held, False, g, v, out[row])
+                row += 1
+                due += record_every
+        site += took
+        if site >= sites:
+            site -= sites
+        step += took
     if swapped:
         for i in range(rows):
             y[i] = now[i]
-    return step, site
+    return step, site, row
 
 
 @njit(cache=True, error_model='numpy')
@@ -1906,25 +1981,22 @@ def run(
     tabulated = mode != 2  # LATTICE and ROLLING: extended rows give the gaps directly
     # fast lattice steps in a row go through _lattice_lane: the same operations, less bookkeeping
     lane = mode == 0 and sites > 0 and not rk4_only and body < 0 and err_in < 0
+    chain = np.empty((2, rows))
     step = 0
     while step < n_steps:
         if lane and have_start and slot_of[code] >= 0:
-            stop = n_steps
-            if record_every > 0 and row < n_rows:
-                due = first_record  # the 1-based step after which the next row is recorded
-                if step + 1 > due:
-                    due += (step + 1 - due + record_every - 1) // record_every * record_every
-                stop = min(stop, due - 1)
-            if stop > step:
-                reached, site = _lattice_lane(fp, ip, tpar, full[slot_of[code]], site, inputs, x_prev,
-                                              not _stop_engaged(ip, cs), cs, y, y_new, z, ext, g, min_gap, h,
-                                              step, stop)
-                if reached > step:
-                    counts[COUNT_FAST] += reached - step
-                    vd_a = 0.0
-                    step = reached
-                    if step >= n_steps:
-                        break
+            due = first_record  # the 1-based step after which the next row is recorded
+            if record_every > 0 and step + 1 > due:
+                due += (step + 1 - due + record_every - 1) // record_every * record_every
+            reached, site, row = _lattice_lane(fp, ip, tpar, full[slot_of[code]], site, inputs, x_prev,
+                                               not _stop_engaged(ip, cs), cs, y, y_new, z, ext, g, v, min_gap,
+                                               h, step, n_steps, step0, record_every, due, out, row, chain)
+            if reached > step:
+                counts[COUNT_FAST] += reached - step
+                vd_a = 0.0
+                step = reached
+                if step >= n_steps:
+                    break
         src = inputs[step] if inputs.shape[0] > 1 else inputs[0]
         for k in range(nx):
             x[k] = src[k]

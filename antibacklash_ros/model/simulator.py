@@ -22,6 +22,7 @@ from antibacklash_ros.model.packed import Packed, contact_of_code, pack
 from antibacklash_ros.model.stiffness import PeriodicSpline
 from antibacklash_ros.model.system import Contact, ElementKind, System
 from antibacklash_ros.model.tables import (
+    BLOCK,
     CELLS,
     SUBSTEPS,
     TableMode,
@@ -160,7 +161,8 @@ class TableSet:
         size = 2 * n + simulator_system.inputs
         width = 2 * n * size
         wide = extended_rows(packed) * size if mode != TableMode.MG4 else width
-        rows = sites if mode == TableMode.LATTICE else CELLS + 1
+        self.block = BLOCK if mode == TableMode.LATTICE else 1
+        rows = (2 * sites if self.block > 1 else sites) if mode == TableMode.LATTICE else CELLS + 1
         fine_rows = sites * SUBSTEPS if mode == TableMode.LATTICE else CELLS + 1
         self._full = np.zeros((1, rows, wide))
         self._fine = np.zeros((1, fine_rows, wide))
@@ -181,7 +183,8 @@ class TableSet:
         start = time.perf_counter()
         state = contact_of_code(code, self.system.elements)
         full, fine, gen = build_tables(self.packed, self.system, state, self.mode, self.h, speed=self.speed,
-                                       lattice_origin=self.origin, sites=self.sites, compiled=self.compiled)
+                                       lattice_origin=self.origin, sites=self.sites, block=self.block,
+                                       compiled=self.compiled)
         if self.count == self._full.shape[0]:
             grow = max(1, self.count)
             self._full = np.concatenate([self._full, np.zeros((grow, *self._full.shape[1:]))])
@@ -198,7 +201,7 @@ class TableSet:
     def kernel_tables(self) -> tuple[np.ndarray, ...]:
         """``(tpar, slot_of, full, fine, gen, breaks)`` as the compiled loop takes them."""
         if self._kernel is None:
-            tpar = np.zeros(7)
+            tpar = np.zeros(kernel.TPAR_SIZE)
             tpar[kernel.T_MODE] = int(self.mode)
             tpar[kernel.T_SITES] = self.sites
             tpar[kernel.T_ORIGIN] = self.origin
@@ -206,6 +209,7 @@ class TableSet:
             tpar[kernel.T_SUBSTEPS] = SUBSTEPS
             tpar[kernel.T_SPEED] = self.speed if self.mode != TableMode.MG4 else math.nan
             tpar[kernel.T_OMEGA] = self.omega_max
+            tpar[kernel.T_BLOCK] = self.block
             self._kernel = (tpar, self.slot_of, self._full, self._fine, self._gen, self.breaks)
         return self._kernel
 
@@ -384,18 +388,23 @@ class Simulator:
 
     def _forget(self) -> None:
         """Drop what the kernel carries from one call to the next (a new state or mechanism)."""
+        self._behind: tuple | None = None
         g, v, mats = kernel.scratch(self.system.bodies, self.system.elements, self.system.inputs)
         n = 2 * self.system.bodies
         self._carry = (g, v, mats, np.full(self.system.inputs, np.nan), np.full(n, np.nan), np.zeros(1))
 
     def reset_min_gap(self) -> None:
-        """Restart the running minimum of every mesh's drive gap and the step counts."""
+        """Restart the running minimum of every mesh's drive gap and the step counts (the state
+        shown now is then the one the next call goes on from)."""
+        self._behind = None
         self._min_gap = np.full(self.system.elements, np.inf)
         self._counts = np.zeros(kernel.COUNTERS, dtype=np.int64)
         self.clear_events()
 
     def clear_events(self, capacity: int = 0) -> None:
-        """Start an empty log of located events (capacity 0: log none)."""
+        """Start an empty log of located events (capacity 0: log none; the state shown now is
+        then the one the next call goes on from)."""
+        self._behind = None
         self._log = np.zeros((capacity + 1, 3))
 
     @property
@@ -557,15 +566,19 @@ class Simulator:
         return self._run(n_steps, record_every, torque)
 
     def _run(self, n: int, record_every: int, torque: np.ndarray | None) -> Trajectory:
+        """Advance by n steps: the kernel's own steps up to the last multiple of the block K, the
+        rest from there on a state that the next call takes up again from that multiple.
+
+        The kernel takes K steps at once where it can (:data:`~antibacklash_ros.model.tables.BLOCK`),
+        only at global step indices that are multiples of K and with the inputs of all K known.
+        A call ending between two multiples therefore leaves the state (y, contact, carries,
+        minima, counters, events) at the last multiple, with the inputs applied since, and
+        shows the state at its end from single steps taken from there; the next call goes on
+        from the multiple with those inputs and its own. Any cut of a run into calls so takes
+        the same steps as one call, bit for bit.
+        """
         if self.diverged:
             raise DivergedError('the simulation diverged; reset it')
-        width = self._width
-        if record_every > 0:
-            first = record_every - self.steps % record_every
-            rows = 0 if n < first else 1 + (n - first) // record_every
-        else:
-            first, rows = 0, 0
-        out = np.empty((rows, width)) if rows else self._no_rows
         if torque is None:
             inputs = self._inputs_for(self.torque)
         else:
@@ -573,9 +586,83 @@ class Simulator:
             if t_in.size not in (1, n) and n > 0:
                 raise ValueError(f'torque profile has {t_in.size} values for {n} steps')
             inputs = self._input_vector(t_in)
-        start_steps = self.steps
+        start = self.steps
+        end = start + n
+        if record_every > 0:
+            first_index = (start // record_every + 1) * record_every
+            rows = 0 if first_index > end else 1 + (end - first_index) // record_every
+        else:
+            first_index, rows = 0, 0
+        out = np.empty((rows, self._width)) if rows else self._no_rows
+        block = self._block_steps()
+        behind = self._take_up_behind()
+        if behind is None:
+            origin, span = start, inputs
+        else:
+            origin, pending = behind
+            span = self._joined(pending, inputs, n)
+        aligned = max(origin, end // block * block)
+        self.steps = origin
+        row = self._span(aligned - origin, span, record_every, start, out, 0)
+        if aligned < end:
+            saved = self._saved_state()
+            rest = span[aligned - origin:] if span.shape[0] > 1 else span
+            self._span(end - aligned, rest, record_every, start, out, row)
+            pending = np.array(np.broadcast_to(rest, (end - aligned, rest.shape[1])))
+            self._behind = (aligned, saved, pending, self.y.copy(), self._cs.copy())
+        if rows == 0:
+            return self._empty_trajectory  # zero-size arrays: nothing a caller could change
+        times = (first_index + record_every * np.arange(rows)) * self.time_step
+        return self._trajectory(times, out)
+
+    def _block_steps(self) -> int:
+        """K of the kernel's blocks (1 when it takes none: Runge-Kutta, a speed that varies)."""
+        return BLOCK if self.method == 'exponential' and self.system.invariant_speed else 1
+
+    @staticmethod
+    def _joined(pending: np.ndarray, inputs: np.ndarray, n: int) -> np.ndarray:
+        """The inputs per step of the pending steps, then of n new ones (one row if all equal)."""
+        if inputs.shape[0] == 1 and bool((pending == inputs[0]).all()):
+            return inputs
+        return np.concatenate([pending, np.broadcast_to(inputs, (n, inputs.shape[1]))])
+
+    def _saved_state(self) -> tuple:
+        """Copies of everything the kernel advances (the state at a multiple of the block)."""
+        return (self.y.copy(), self._cs.copy(), tuple(c.copy() for c in self._carry), self._min_gap.copy(),
+                self._counts.copy(), float(self._log[0, 0]))
+
+    def _take_up_behind(self) -> tuple[int, np.ndarray] | None:
+        """Go back to the state the last call left at its last multiple of the block, if the
+        state it showed is still the one now; returns (that step, the inputs applied since)."""
+        behind, self._behind = self._behind, None
+        if behind is None:
+            return None
+        steps, (y, cs, carry, min_gap, counts, logged), pending, shown_y, shown_cs = behind
+        if self.steps - steps != pending.shape[0] or not (np.array_equal(self.y, shown_y)
+                                                        and np.array_equal(self._cs, shown_cs)):
+            return None  # a state set from outside: it is taken as it is
+        self.y[...] = y
+        self._cs[...] = cs
+        for mine, kept in zip(self._carry, carry, strict=True):
+            mine[...] = kept
+        self._min_gap[...] = min_gap
+        self._counts[...] = counts
+        self._log[0, 0] = logged
+        return steps, pending
+
+    def _span(self, n: int, inputs: np.ndarray, record_every: int, after: int, out: np.ndarray,
+              row0: int) -> int:
+        """Advance the kernel's state by n steps from ``self.steps``; record the rows of global
+        step indices (multiples of ``record_every``) above ``after`` into ``out`` from ``row0``.
+
+        Returns the next free row of ``out``.
+        """
+        if record_every > 0:
+            first_index = (max(self.steps, after) // record_every + 1) * record_every
+            first = first_index - self.steps
+        else:
+            first = 0
         done_total = 0
-        row0 = 0
         need = self._need
         rk4_only = self.method == 'rk4'
         nb, weights, pitch = self.system.bodies, self.system.rigid_weights, self.system.pitch
@@ -603,11 +690,7 @@ class Simulator:
                 raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
             if status == kernel.STATUS_NEED_TABLE:
                 tables.add(int(need[0]))
-        if rows == 0:
-            return self._empty_trajectory  # zero-size arrays: nothing a caller could change
-        first_index = start_steps + first
-        times = (first_index + record_every * np.arange(rows)) * self.time_step
-        return self._trajectory(times, out)
+        return min(row0, out.shape[0])
 
     def _trajectory(self, times: np.ndarray, rows: np.ndarray) -> Trajectory:
         if rows.shape[0] == 0:

@@ -52,6 +52,10 @@ SUBSTEPS = 8
 CELLS = 4096
 """G: rolls per mesh cycle of the ROLLING and MG4 tables."""
 
+BLOCK = 4
+"""K: steps of a LATTICE block row (the exact product of K steps, taken at once where the gaps
+keep clear of every boundary over K h; ``benchmarks/bench_integrator.py``)."""
+
 
 def break_points(system: System, state: np.ndarray) -> np.ndarray:
     """Rolls in [0, 1) where the stiffness of an element in contact jumps, sorted (with phases)."""
@@ -80,7 +84,7 @@ def generator_width(pk: Packed) -> int:
 
 def build_tables(pk: Packed, system: System, state: np.ndarray, mode: TableMode, h: float, *,
                  speed: float = 0.0, lattice_origin: float = 0.0, sites: int = 0,
-                 cells: int = CELLS, substeps: int = SUBSTEPS,
+                 cells: int = CELLS, substeps: int = SUBSTEPS, block: int = BLOCK,
                  compiled: ModuleType | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tabulate the steps of one contact state.
 
@@ -95,11 +99,12 @@ def build_tables(pk: Packed, system: System, state: np.ndarray, mode: TableMode,
         sites: Steps per mesh cycle N (LATTICE).
         cells: Rolls per cycle G (ROLLING, MG4).
         substeps: J.
+        block: K (LATTICE): the full table then has N more rows, the K-step products.
         compiled: The kernel module that builds them (:func:`~antibacklash_ros.model.specialize.kernel_for`
             of the system's sizes; the generic :mod:`~antibacklash_ros.model.kernel` when None).
 
     Returns:
-        ``(full, fine, gen)``: LATTICE (N, R_x) and (N J, R_x); ROLLING (G + 1, R_x) twice;
+        ``(full, fine, gen)``: LATTICE (N or 2 N with blocks, R_x) and (N J, R_x); ROLLING (G + 1, R_x) twice;
         MG4 (G + 1, R) twice, with R = 2n S entries of a step and R_x = :func:`extended_rows` S;
         and the state's generator parts (:func:`antibacklash_ros.model.kernel.generator_parts`).
     """
@@ -113,8 +118,9 @@ def build_tables(pk: Packed, system: System, state: np.ndarray, mode: TableMode,
     gen = np.empty(generator_width(pk))
     k.generator_parts(pk.fp, pk.ip, state, gen)
     if mode == TableMode.LATTICE:
-        full, fine = np.empty((sites, wide)), np.empty((sites * substeps, wide))
-        k.build_lattice(pk.fp, pk.ip, state, h, speed, lattice_origin, sites, substeps, breaks, full, fine)
+        full = np.empty((2 * sites if block > 1 else sites, wide))
+        fine = np.empty((sites * substeps, wide))
+        k.build_lattice(pk.fp, pk.ip, state, h, speed, lattice_origin, sites, substeps, breaks, full, fine, block)
     elif mode == TableMode.ROLLING:
         full, fine = np.empty((cells + 1, wide)), np.empty((cells + 1, wide))
         k.build_rolling(pk.fp, pk.ip, state, h, speed, cells, substeps, breaks, full, fine)
