@@ -159,6 +159,29 @@ def test_block_steps_are_the_products_of_single_steps(overrides: list[str], monk
     assert not np.array_equal(with_blocks.y, single.y)
 
 
+def test_restarting_the_minima_between_chunks_changes_no_step() -> None:
+    """The node restarts the minimum gaps, counters and events at each diagnostics message,
+    between ticks of any length; chunks of odd sizes with such restarts between them end bit
+    for bit where one call ends, and the minima after the last restart are those of its steps."""
+    whole = simulator('preload.delta1=0.5e-6')
+    whole.advance_steps(1000)
+    chunked = simulator('preload.delta1=0.5e-6')
+    rng = np.random.default_rng(7)
+    done = 0
+    while done < 1000:
+        n = min(int(rng.integers(1, 97)), 1000 - done)
+        chunked.advance_steps(n)
+        done += n
+        chunked.reset_min_gap()
+        chunked.clear_events(10)
+    assert np.array_equal(chunked.y, whole.y)
+    chunked.advance_steps(400)
+    whole.reset_min_gap()
+    whole.advance_steps(400)
+    assert np.array_equal(chunked.y, whole.y)
+    assert np.array_equal(chunked.min_gap, whole.min_gap)
+
+
 def test_rack_end_stop_holds_the_rack() -> None:
     """With travel limits, the rack driven by a load stops near the end instead of running away."""
     sim = simulator('load.mode=external', 'input.torque=0', 'load.force=200', 'initial.speed=0',

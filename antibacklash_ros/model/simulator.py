@@ -394,18 +394,24 @@ class Simulator:
         self._carry = (g, v, mats, np.full(self.system.inputs, np.nan), np.full(n, np.nan), np.zeros(1))
 
     def reset_min_gap(self) -> None:
-        """Restart the running minimum of every mesh's drive gap and the step counts (the state
-        shown now is then the one the next call goes on from)."""
-        self._behind = None
+        """Restart the running minimum of every mesh's drive gap and the step counts.
+
+        Between two multiples of the block (see :meth:`_run`) the steps since the last one are
+        taken again by the next call, and count (and set minima) after the restart.
+        """
         self._min_gap = np.full(self.system.elements, np.inf)
         self._counts = np.zeros(kernel.COUNTERS, dtype=np.int64)
         self.clear_events()
+        if self._behind is not None:
+            steps, (y, cs, carry, _, _, logged), *rest = self._behind
+            self._behind = (steps, (y, cs, carry, self._min_gap.copy(), self._counts.copy(), logged), *rest)
 
     def clear_events(self, capacity: int = 0) -> None:
-        """Start an empty log of located events (capacity 0: log none; the state shown now is
-        then the one the next call goes on from)."""
-        self._behind = None
+        """Start an empty log of located events (capacity 0: log none)."""
         self._log = np.zeros((capacity + 1, 3))
+        if self._behind is not None:
+            steps, (y, cs, carry, min_gap, counts, _), *rest = self._behind
+            self._behind = (steps, (y, cs, carry, min_gap, counts, 0.0), *rest)
 
     @property
     def events(self) -> np.ndarray:
