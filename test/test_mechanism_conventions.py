@@ -206,7 +206,9 @@ def test_commands_start_from_the_configuration_and_reset_to_it() -> None:
 
 
 def test_three_pinion_results_are_unchanged_bit_for_bit() -> None:
-    """The paper's kind gives exactly what it gave before the kinds existed (main at 5f3eb92).
+    """The paper's kind gives exactly what it gave before the kinds existed (main at 5f3eb92),
+    regenerated once since, for the integrator's K-step blocks (constant-speed cases only: they
+    moved by rounding, TE by 7e-18 m, mesh deflections by 2e-17 m, forces by 2e-12 of their size).
 
     Five cases (paper stiffness, separation, external load with friction, end stops, RK4):
     trajectories, snapshot and smallest gaps, compared for equality. Regenerate with

@@ -78,8 +78,15 @@ This module is the generic kernel; :mod:`~antibacklash_ros.model.specialize` com
 source with the sizes of a mechanism written here, so that the small loops (n bodies, m
 elements) have constant trip counts that the compiler unrolls (2-3 times faster)."""
 
+BLOCK = 4
+"""K: steps of a LATTICE block (:data:`T_BLOCK`): the exact product of K tabulated steps, with
+every gap's value, rate and acceleration after each of them, taken at once where all K are fast
+(``benchmarks/bench_integrator.py``)."""
+
 _FIXED_ROWS = 2 * SHAPE[0] + 3 * SHAPE[1] if SHAPE[0] >= 0 else -1
 """Extended rows (state, gaps, rates, accelerations) of a specialised kernel without a friction body."""
+_FIXED_BLOCK_ROWS = 2 * SHAPE[0] + 3 * SHAPE[1] * BLOCK if SHAPE[0] >= 0 else -1
+"""Rows of a block (state, then the gaps after each of its K steps) of a specialised kernel."""
 _FIXED_SIZE = 2 * SHAPE[0] + SHAPE[2] + SHAPE[3] if SHAPE[0] >= 0 else -1
 """Entries of the augmented vector [q, q', x] of a specialised kernel."""
 
@@ -538,11 +545,18 @@ def apply_row(row: np.ndarray, z: np.ndarray, rows: int, size: int, out: np.ndar
     register; with sizes read at run time the rows are swept column by column instead (the
     compiler vectorises that one and not the other: ``benchmarks/bench_integrator.py``).
     """
-    if _FIXED_ROWS > 0 and rows == _FIXED_ROWS and size == _FIXED_SIZE:
+    if _FIXED_ROWS > 0 and size == _FIXED_SIZE and rows == _FIXED_ROWS:
         for r in range(_FIXED_ROWS):
             acc = 0.0
             for c in range(_FIXED_SIZE):
                 acc += row[c * _FIXED_ROWS + r] * z[c]
+            out[r] = acc
+        return
+    if _FIXED_BLOCK_ROWS > 0 and size == _FIXED_SIZE and rows == _FIXED_BLOCK_ROWS:
+        for r in range(_FIXED_BLOCK_ROWS):
+            acc = 0.0
+            for c in range(_FIXED_SIZE):
+                acc += row[c * _FIXED_BLOCK_ROWS + r] * z[c]
             out[r] = acc
         return
     for r in range(rows):
@@ -1472,6 +1486,45 @@ def _extend(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, step: np.ndarray,
             out[c * rows + r] = ext[r, c]
 
 
+@njit(cache=True, error_model='numpy', inline='always')
+def extended_row_count(ip: np.ndarray) -> int:
+    """Rows of an extended step (:func:`_extend`)."""
+    return 2 * _N(ip) + 3 * _M(ip) + (1 if ip[I_BODY] >= 0 else 0)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
+def block_row_count(ip: np.ndarray, block_steps: int) -> int:
+    """Rows of a block (:func:`_extend_block`)."""
+    return 2 * _N(ip) + 3 * _M(ip) * block_steps
+
+
+@njit(cache=True, error_model='numpy')
+def _extend_block(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, partial: np.ndarray, u0: float,
+                  step_roll: float, single: np.ndarray, out: np.ndarray) -> None:
+    """The row of a block of K steps from roll u0 as a linear map of [y_a; x]: the state after the
+    K steps and every element's gap, rate and acceleration after them, then after each earlier
+    step q = 1 .. K - 1 (rows 2n + 3m q ..), column by column into ``out``.
+
+    ``partial[q - 1]`` is the augmented product of the first q steps; ``single`` is scratch for
+    one extended row (:func:`_extend`).
+    """
+    n = _N(ip)
+    m = _M(ip)
+    size = partial.shape[1]
+    k_steps = partial.shape[0]
+    rows = block_row_count(ip, k_steps)
+    one = extended_row_count(ip)
+    _extend(fp, ip, state, partial[k_steps - 1], u0 + k_steps * step_roll, single)
+    for c in range(size):
+        for r in range(2 * n + 3 * m):
+            out[c * rows + r] = single[c * one + r]
+    for q in range(1, k_steps):
+        _extend(fp, ip, state, partial[q - 1], u0 + q * step_roll, single)
+        for c in range(size):
+            for r in range(3 * m):
+                out[c * rows + 2 * n + 3 * m * q + r] = single[c * one + 2 * n + r]
+
+
 @njit(cache=True, error_model='numpy')
 def _frozen(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, u: float, tau: float, out: np.ndarray) -> None:
     n = _N(ip)
@@ -1582,18 +1635,19 @@ def build_lattice(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, s
         _extend(fp, ip, state, prod, u0 + (j + 1) * step_roll, full[j])
         if block_steps > 1:
             steps[j] = prod
+    partial = np.empty((block_steps, size, size))
+    single = np.empty(extended_row_count(ip) * size)
     for j in range(sites if block_steps > 1 else 0):
-        prod[:, :] = steps[j]
+        partial[0] = steps[j]
         for q in range(1, block_steps):
             later = steps[(j + q) % sites]
             for i in range(size):
                 for k in range(size):
                     acc = 0.0
                     for r in range(size):
-                        acc += later[i, r] * prod[r, k]
-                    tmp[i, k] = acc
-            prod[:, :] = tmp
-        _extend(fp, ip, state, prod, u0 + (j + block_steps) * step_roll, full[sites + j])
+                        acc += later[i, r] * partial[q - 1, r, k]
+                    partial[q, i, k] = acc
+        _extend_block(fp, ip, state, partial, u0 + j * step_roll, step_roll, single, full[sites + j])
 
 
 @njit(cache=True, error_model='numpy')
@@ -1765,17 +1819,79 @@ def _lattice_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.nd
 
 
 @njit(cache=True, error_model='numpy', inline='always')
+def _lattice_block_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.ndarray, x: np.ndarray,
+                       rigid_out: bool, speed: float, z: np.ndarray, bext: np.ndarray, y_new: np.ndarray,
+                       g: np.ndarray, cs: np.ndarray, min_gap: np.ndarray, h: float, omega: float,
+                       block_steps: int) -> bool:
+    """One block row (:func:`_extend_block`) applied, and whether all its K steps were fast: each
+    gap checked over each step from its values, rates and accelerations after every step, as K
+    single steps are checked (:func:`_lattice_try`). y_new and the end rows of g as one step's."""
+    n = _N(ip)
+    m = _M(ip)
+    rows = 2 * n
+    r0 = rigid_of(fp, ip, y)
+    rig = r0 if rigid_out else 0.0
+    _load(fp, ip, y, x, z, rig)
+    apply_row(table_row, z, block_row_count(ip, block_steps), _S(ip), bext)
+    _unpack_extended(fp, ip, bext, rig, y_new, g, True)
+    _keep_rigid_speed(fp, ip, speed, y_new)
+    kinds = ip[I_KIND]
+    b_b = block(ip, F_BACKLASH)
+    b_pn = block(ip, F_RIGID_GAP)
+    for e in range(m):
+        kind = ip[kinds + e]
+        if kind == 2:
+            continue
+        if kind == 0 and cs[e] == 1:
+            # a mesh in drive contact whose gap after every step is above the dip any curvature
+            # seen allows: each step's check would pass without a search, its minimum the
+            # smallest of the values (check_interval), so the K checks are one
+            lowest = g[G_ZB, e]
+            curv = max(abs(g[G_ZDDA, e]), abs(g[G_ZDDB, e]))
+            lowest = min(lowest, g[G_ZA, e])
+            for q in range(1, block_steps):
+                o = rows + 3 * m * q
+                lowest = min(lowest, bext[o + e] + fp[b_pn + e] * rig)
+                curv = max(curv, abs(bext[o + 2 * m + e]))
+            if lowest > 0.25 * h * h * curv + GRAZE:
+                if lowest < min_gap[e]:
+                    min_gap[e] = lowest
+                continue
+        for q in range(block_steps):
+            oa = rows + 3 * m * q
+            ob = rows + 3 * m * (q + 1) if q + 1 < block_steps else rows
+            if q == 0:
+                za, zda, zdda = g[G_ZA, e], g[G_ZDA, e], g[G_ZDDA, e]
+            else:
+                za, zda, zdda = bext[oa + e] + fp[b_pn + e] * rig, bext[oa + m + e], bext[oa + 2 * m + e]
+            if q + 1 == block_steps:
+                zb, zdb, zddb = g[G_ZB, e], g[G_ZDB, e], g[G_ZDDB, e]
+            else:
+                zb, zdb, zddb = bext[ob + e] + fp[b_pn + e] * rig, bext[ob + m + e], bext[ob + 2 * m + e]
+            res, lowest = check_interval(kind, cs[e], fp[b_b + e], za, zda, zdda, zb, zdb, zddb, h, omega)
+            if res != CHECK_OK:
+                return False
+            if lowest < min_gap[e]:
+                min_gap[e] = lowest
+    for i in range(rows):
+        if not math.isfinite(y_new[i]):
+            return False
+    return True
+
+
+@njit(cache=True, error_model='numpy', inline='always')
 def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.ndarray, site: int,
                   inputs: np.ndarray, held: np.ndarray, rigid_out: bool, cs: np.ndarray, y: np.ndarray,
                   y_new: np.ndarray, z: np.ndarray, ext: np.ndarray, g: np.ndarray, v: np.ndarray,
                   min_gap: np.ndarray, h: float, step: int, stop: int, step0: int, record_every: int,
-                  due: int, out: np.ndarray, row: int, chain: np.ndarray) -> tuple[int, int, int]:
+                  due: int, out: np.ndarray, row: int, chain: np.ndarray, bext: np.ndarray) -> tuple[int, int, int]:
     """Fast lattice steps one after another, from ``step`` while the next one is fast, up to ``stop``.
 
     The same operations as a fast step of :func:`run` (one tabulated row, the gap checks, the
     rigid speed kept), without the bookkeeping a step of any kind needs there. Where the global
     step index is a multiple of the block K and the inputs are held over the next K steps, it
-    first tries one block row (K steps in one product, checked over K h); a record due inside
+    first tries one block row (K steps in one product, each of them checked as a single step
+    is, :func:`_lattice_block_try`); a record due inside
     a block is the state of single rows from the block's start (records never change the steps
     taken). It stops before a step whose inputs differ from ``held``, whose gap check fails or
     whose state is not finite, and :func:`run` takes that step itself. Needs: LATTICE tables,
@@ -1785,6 +1901,7 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
         due: The 1-based step of this call after which the next row is recorded (records are
             written while ``row`` < rows of ``out``).
         chain: (2, 2n) scratch for the single rows inside a block.
+        bext: Scratch for a block row's product (:func:`block_row_count` of the block).
 
     Returns:
         ``(step reached, lattice site there, rows recorded so far)``.
@@ -1816,8 +1933,8 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
                     for k in range(nx):
                         if inputs[step + j, k] != held[k]:
                             held_over = False
-            if held_over and _lattice_try(fp, ip, table[sites + site], now, held, rigid_out, speed, z, ext,
-                                          then, g, cs, min_gap, blk * h, omega):
+            if held_over and _lattice_block_try(fp, ip, table[sites + site], now, held, rigid_out, speed, z,
+                                                bext, then, g, cs, min_gap, h, omega, blk):
                 took = blk
         if took == 0:
             if not _lattice_try(fp, ip, table[site], now, held, rigid_out, speed, z, ext, then, g, cs,
@@ -1982,6 +2099,7 @@ def run(
     # fast lattice steps in a row go through _lattice_lane: the same operations, less bookkeeping
     lane = mode == 0 and sites > 0 and not rk4_only and body < 0 and err_in < 0
     chain = np.empty((2, rows))
+    bext = np.empty(block_row_count(ip, max(1, int(tpar[T_BLOCK]))))
     step = 0
     while step < n_steps:
         if lane and have_start and slot_of[code] >= 0:
@@ -1990,7 +2108,8 @@ def run(
                 due += (step + 1 - due + record_every - 1) // record_every * record_every
             reached, site, row = _lattice_lane(fp, ip, tpar, full[slot_of[code]], site, inputs, x_prev,
                                                not _stop_engaged(ip, cs), cs, y, y_new, z, ext, g, v, min_gap,
-                                               h, step, n_steps, step0, record_every, due, out, row, chain)
+                                               h, step, n_steps, step0, record_every, due, out, row, chain,
+                                               bext)
             if reached > step:
                 counts[COUNT_FAST] += reached - step
                 vd_a = 0.0

@@ -28,7 +28,9 @@ from antibacklash_ros.model.tables import (
     TableMode,
     build_tables,
     extended_rows,
+    full_width,
     generator_width,
+    lattice_block,
 )
 
 if TYPE_CHECKING:
@@ -161,10 +163,10 @@ class TableSet:
         size = 2 * n + simulator_system.inputs
         width = 2 * n * size
         wide = extended_rows(packed) * size if mode != TableMode.MG4 else width
-        self.block = BLOCK if mode == TableMode.LATTICE else 1
+        self.block = lattice_block(packed, BLOCK) if mode == TableMode.LATTICE else 1
         rows = (2 * sites if self.block > 1 else sites) if mode == TableMode.LATTICE else CELLS + 1
         fine_rows = sites * SUBSTEPS if mode == TableMode.LATTICE else CELLS + 1
-        self._full = np.zeros((1, rows, wide))
+        self._full = np.zeros((1, rows, full_width(packed, mode, self.block)))
         self._fine = np.zeros((1, fine_rows, wide))
         self._gen = np.zeros((1, generator_width(packed)))
         self.count = 0

@@ -52,9 +52,9 @@ SUBSTEPS = 8
 CELLS = 4096
 """G: rolls per mesh cycle of the ROLLING and MG4 tables."""
 
-BLOCK = 4
-"""K: steps of a LATTICE block row (the exact product of K steps, taken at once where the gaps
-keep clear of every boundary over K h; ``benchmarks/bench_integrator.py``)."""
+BLOCK = _kernel.BLOCK
+"""K: steps of a LATTICE block row (the exact product of K steps with every gap after each of
+them, taken at once where all K steps are fast; :data:`antibacklash_ros.model.kernel.BLOCK`)."""
 
 
 def break_points(system: System, state: np.ndarray) -> np.ndarray:
@@ -73,6 +73,23 @@ def extended_rows(pk: Packed) -> int:
     (3m) and, with Coulomb friction, the acceleration of the friction's body (1)."""
     ip = pk.ip
     return int(2 * ip[I_N] + 3 * ip[I_M] + (1 if ip[I_BODY] >= 0 else 0))
+
+
+def lattice_block(pk: Packed, block: int = BLOCK) -> int:
+    """K of a LATTICE table set: ``block``, or 1 (no blocks) with a friction body (whose extended
+    rows the blocks do not carry)."""
+    return block if block > 1 and int(pk.ip[I_BODY]) < 0 else 1
+
+
+def full_width(pk: Packed, mode: TableMode, block: int = BLOCK) -> int:
+    """Entries of a row of the full table: an extended step (a block's, if wider, in LATTICE)."""
+    n, m = int(pk.ip[I_N]), int(pk.ip[I_M])
+    size = 2 * n + int(pk.ip[I_NW] + pk.ip[I_NS])
+    if mode == TableMode.MG4:
+        return 2 * n * size
+    wide = extended_rows(pk) * size
+    k = lattice_block(pk, block) if mode == TableMode.LATTICE else 1
+    return max(wide, (2 * n + 3 * m * k) * size) if k > 1 else wide
 
 
 def generator_width(pk: Packed) -> int:
@@ -99,12 +116,13 @@ def build_tables(pk: Packed, system: System, state: np.ndarray, mode: TableMode,
         sites: Steps per mesh cycle N (LATTICE).
         cells: Rolls per cycle G (ROLLING, MG4).
         substeps: J.
-        block: K (LATTICE): the full table then has N more rows, the K-step products.
+        block: K (LATTICE, without a friction body: :func:`lattice_block`): the full table
+            then has N more rows, the blocks from each site, and rows of :func:`full_width`.
         compiled: The kernel module that builds them (:func:`~antibacklash_ros.model.specialize.kernel_for`
             of the system's sizes; the generic :mod:`~antibacklash_ros.model.kernel` when None).
 
     Returns:
-        ``(full, fine, gen)``: LATTICE (N or 2 N with blocks, R_x) and (N J, R_x); ROLLING (G + 1, R_x) twice;
+        ``(full, fine, gen)``: LATTICE (N, or 2 N with blocks, :func:`full_width`) and (N J, R_x); ROLLING (G + 1, R_x) twice;
         MG4 (G + 1, R) twice, with R = 2n S entries of a step and R_x = :func:`extended_rows` S;
         and the state's generator parts (:func:`antibacklash_ros.model.kernel.generator_parts`).
     """
@@ -118,9 +136,10 @@ def build_tables(pk: Packed, system: System, state: np.ndarray, mode: TableMode,
     gen = np.empty(generator_width(pk))
     k.generator_parts(pk.fp, pk.ip, state, gen)
     if mode == TableMode.LATTICE:
-        full = np.empty((2 * sites if block > 1 else sites, wide))
+        blocks = lattice_block(pk, block)
+        full = np.zeros((2 * sites if blocks > 1 else sites, full_width(pk, mode, block)))
         fine = np.empty((sites * substeps, wide))
-        k.build_lattice(pk.fp, pk.ip, state, h, speed, lattice_origin, sites, substeps, breaks, full, fine, block)
+        k.build_lattice(pk.fp, pk.ip, state, h, speed, lattice_origin, sites, substeps, breaks, full, fine, blocks)
     elif mode == TableMode.ROLLING:
         full, fine = np.empty((cells + 1, wide)), np.empty((cells + 1, wide))
         k.build_rolling(pk.fp, pk.ip, state, h, speed, cells, substeps, breaks, full, fine)

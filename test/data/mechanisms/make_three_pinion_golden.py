@@ -1,8 +1,9 @@
 """Record the three-pinion outputs that test_mechanism_conventions.py holds the model to, bit for bit.
 
 The first file was made from main at 5f3eb92 (before mechanism kinds existed), so that
-adding the kinds is proven not to move the paper's results. When a change of the model is
-meant to move them (e.g. a new integrator), regenerate and commit the file:
+adding the kinds is proven not to move the paper's results. It was regenerated for the
+integrator's K-step blocks (the constant-speed cases moved by rounding: TE 7e-18 m). When a
+change of the model is meant to move them (e.g. a new integrator), regenerate and commit the file:
 
     . ./env.sh && .venv/bin/python test/data/mechanisms/make_three_pinion_golden.py
 """
