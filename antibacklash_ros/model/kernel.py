@@ -1784,15 +1784,18 @@ def _keep_rigid_speed(fp: np.ndarray, ip: np.ndarray, speed: float, y: np.ndarra
 @njit(cache=True, error_model='numpy', inline='always')
 def _lattice_single(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.ndarray, x: np.ndarray,
                     rigid_out: bool, speed: float, z: np.ndarray, ext: np.ndarray, y_new: np.ndarray,
-                    g: np.ndarray) -> None:
-    """One tabulated row applied: y_new and the end rows of g from y and the held inputs x (the
-    arithmetic of a fast step of :func:`run`; a block row gives K steps at once)."""
+                    g: np.ndarray, row_count: int) -> float:
+    """One tabulated row of ``row_count`` rows applied: y_new and the end rows of g from y and the
+    held inputs x (the arithmetic of a fast step of :func:`run`; a block row, of
+    :func:`block_row_count` rows, gives K steps at once). Returns the rigid displacement taken
+    out of the positions [m]."""
     r0 = rigid_of(fp, ip, y)
     rig = r0 if rigid_out else 0.0
     _load(fp, ip, y, x, z, rig)
-    apply_row(table_row, z, 2 * _N(ip) + 3 * _M(ip), _S(ip), ext)
+    apply_row(table_row, z, row_count, _S(ip), ext)
     _unpack_extended(fp, ip, ext, rig, y_new, g, True)
     _keep_rigid_speed(fp, ip, speed, y_new)
+    return rig
 
 
 @njit(cache=True, error_model='numpy', inline='always')
@@ -1801,7 +1804,7 @@ def _lattice_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.nd
                  g: np.ndarray, cs: np.ndarray, min_gap: np.ndarray, dt: float, omega: float) -> bool:
     """:func:`_lattice_single`, then whether it was fast: every gap stayed in its region over dt
     and came near no boundary (:func:`check_interval`), and the state is finite."""
-    _lattice_single(fp, ip, table_row, y, x, rigid_out, speed, z, ext, y_new, g)
+    _lattice_single(fp, ip, table_row, y, x, rigid_out, speed, z, ext, y_new, g, 2 * _N(ip) + 3 * _M(ip))
     m = _M(ip)
     kinds = ip[I_KIND]
     b_b = block(ip, F_BACKLASH)
@@ -1829,12 +1832,8 @@ def _lattice_block_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y:
     n = _N(ip)
     m = _M(ip)
     rows = 2 * n
-    r0 = rigid_of(fp, ip, y)
-    rig = r0 if rigid_out else 0.0
-    _load(fp, ip, y, x, z, rig)
-    apply_row(table_row, z, block_row_count(ip, block_steps), _S(ip), bext)
-    _unpack_extended(fp, ip, bext, rig, y_new, g, True)
-    _keep_rigid_speed(fp, ip, speed, y_new)
+    rig = _lattice_single(fp, ip, table_row, y, x, rigid_out, speed, z, bext, y_new, g,
+                          block_row_count(ip, block_steps))
     kinds = ip[I_KIND]
     b_b = block(ip, F_BACKLASH)
     b_pn = block(ip, F_RIGID_GAP)
@@ -1956,7 +1955,7 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
                 s = site
                 for j in range(1, took):
                     _lattice_single(fp, ip, table[s], chain[cur], held, rigid_out, speed, z, ext,
-                                    chain[1 - cur], g)
+                                    chain[1 - cur], g, 2 * n + 3 * m)
                     cur = 1 - cur
                     s = s + 1 if s + 1 < sites else 0
                     if step + j == due and row < n_rows:
