@@ -157,6 +157,8 @@ class TableSet:
         self.origin = origin
         self.sites = sites
         self.omega_max = omega_max
+        self.step_roll = speed * h / simulator_system.pitch
+        """Roll of one step [mesh cycles] (lattice tables)."""
         m = simulator_system.elements
         self.slot_of = -np.ones(3**m, dtype=np.int64)
         n = simulator_system.bodies
@@ -336,6 +338,11 @@ class Simulator:
         self._omega_max = highest_frequency(self.system)
         self._mesh = np.flatnonzero(self.system.kind == ElementKind.MESH)
         self._tables: TableSet | None = None
+        # read at every call of the kernel
+        self._bodies = self.system.bodies
+        self._rigid_weights = self.system.rigid_weights
+        self._pitch = self.system.pitch
+        self._invariant_speed = self.system.invariant_speed
         names = self.system.force_input_names + self.system.offset_input_names
         self._input_names = names
         # per-call constants and scratch of the outputs (a node calls advance and snapshot each tick)
@@ -455,8 +462,8 @@ class Simulator:
         """The tables for the state now and its lattice site (0 off a lattice), at roll ``roll``
         [mesh cycles] (``System.roll`` of the positions)."""
         system = self.system
-        if system.invariant_speed:
-            speed = float(system.rigid_weights @ self.y[system.bodies:])
+        if self._invariant_speed:
+            speed = float(self._rigid_weights @ self.y[self._bodies:])
             t = self._tables
             if t is not None and t.mode != TableMode.MG4 and \
                     abs(speed - t.speed) <= 1e-9 * (1.0 + abs(t.speed)):
@@ -487,8 +494,7 @@ class Simulator:
         """Lattice site of a roll, None when the roll is off the lattice."""
         if tables.mode != TableMode.LATTICE:
             return 0
-        step_roll = tables.speed * tables.h / tables.system.pitch
-        position = (roll - tables.origin) / step_roll
+        position = (roll - tables.origin) / tables.step_roll
         nearest = round(position)
         if abs(position - nearest) > _SITE_TOLERANCE:
             return None
@@ -607,8 +613,8 @@ class Simulator:
         if behind is None:
             origin, span = start, inputs
         else:
-            origin, pending = behind
-            span = self._joined(pending, inputs, n)
+            origin, pending, count = behind
+            span = self._joined(pending, count, inputs, n)
         aligned = max(origin, end // block * block)
         self.steps = origin
         row = self._span(aligned - origin, span, record_every, start, out, 0)
@@ -616,8 +622,7 @@ class Simulator:
             saved = self._saved_state()
             rest = span[aligned - origin:] if span.shape[0] > 1 else span
             self._span(end - aligned, rest, record_every, start, out, row)
-            pending = np.array(np.broadcast_to(rest, (end - aligned, rest.shape[1])))
-            self._behind = (aligned, saved, pending, self.y.copy(), self._cs.copy())
+            self._behind = (aligned, saved, rest, end - aligned, self.y.tobytes(), self._cs.tobytes())
         if rows == 0:
             return self._empty_trajectory  # zero-size arrays: nothing a caller could change
         times = (first_index + record_every * np.arange(rows)) * self.time_step
@@ -628,35 +633,34 @@ class Simulator:
         return BLOCK if self.method == 'exponential' and self.system.invariant_speed else 1
 
     @staticmethod
-    def _joined(pending: np.ndarray, inputs: np.ndarray, n: int) -> np.ndarray:
-        """The inputs per step of the pending steps, then of n new ones (one row if all equal)."""
-        if inputs.shape[0] == 1 and bool((pending == inputs[0]).all()):
+    def _joined(pending: np.ndarray, count: int, inputs: np.ndarray, n: int) -> np.ndarray:
+        """The inputs per step of the ``count`` pending steps (``pending``: one row per step, or
+        one row for all), then of n new ones (one row if all are the same bits)."""
+        if inputs.shape[0] == 1 and pending.shape[0] == 1 and pending.tobytes() == inputs.tobytes():
             return inputs
-        return np.concatenate([pending, np.broadcast_to(inputs, (n, inputs.shape[1]))])
+        width = inputs.shape[1]
+        return np.concatenate([np.broadcast_to(pending, (count, width)), np.broadcast_to(inputs, (n, width))])
 
     def _saved_state(self) -> tuple:
         """Copies of everything the kernel advances (the state at a multiple of the block)."""
-        return (self.y.copy(), self._cs.copy(), tuple(c.copy() for c in self._carry), self._min_gap.copy(),
+        return (self.y.copy(), self._cs.copy(), tuple([c.copy() for c in self._carry]), self._min_gap.copy(),
                 self._counts.copy(), float(self._log[0, 0]))
 
-    def _take_up_behind(self) -> tuple[int, np.ndarray] | None:
+    def _take_up_behind(self) -> tuple[int, np.ndarray, int] | None:
         """Go back to the state the last call left at its last multiple of the block, if the
-        state it showed is still the one now; returns (that step, the inputs applied since)."""
+        state it showed is still the one now (the same bits); returns (that step, the inputs
+        applied since: one row per step or one for all, their count)."""
         behind, self._behind = self._behind, None
         if behind is None:
             return None
-        steps, (y, cs, carry, min_gap, counts, logged), pending, shown_y, shown_cs = behind
-        if self.steps - steps != pending.shape[0] or not (np.array_equal(self.y, shown_y)
-                                                        and np.array_equal(self._cs, shown_cs)):
+        steps, (y, cs, carry, min_gap, counts, logged), pending, count, shown_y, shown_cs = behind
+        if self.steps - steps != count or self.y.tobytes() != shown_y or self._cs.tobytes() != shown_cs:
             return None  # a state set from outside: it is taken as it is
+        # the saved copies are nobody else's: the kernel's arrays become them (y stays the same object)
         self.y[...] = y
-        self._cs[...] = cs
-        for mine, kept in zip(self._carry, carry, strict=True):
-            mine[...] = kept
-        self._min_gap[...] = min_gap
-        self._counts[...] = counts
+        self._cs, self._carry, self._min_gap, self._counts = cs, carry, min_gap, counts
         self._log[0, 0] = logged
-        return steps, pending
+        return steps, pending, count
 
     def _span(self, n: int, inputs: np.ndarray, record_every: int, after: int, out: np.ndarray,
               row0: int) -> int:
@@ -673,7 +677,7 @@ class Simulator:
         done_total = 0
         need = self._need
         rk4_only = self.method == 'rk4'
-        nb, weights, pitch = self.system.bodies, self.system.rigid_weights, self.system.pitch
+        nb, weights, pitch = self._bodies, self._rigid_weights, self._pitch
         while done_total < n:
             # System.roll of the positions, the same operations
             tables, site = self._prepare_tables(float(self.y[:nb] @ weights) / pitch)
