@@ -1976,6 +1976,71 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
     return step, site, row
 
 
+def save_sizes(n: int, m: int, nx: int) -> tuple[int, int]:
+    """Sizes of the save of :func:`run`: ``save_f`` (the state 2n, the carried state 2n, the
+    carried acceleration 1, the minima m, the carried inputs nx, the event count 1) and ``save_i``
+    (done flag 1, contact states m, counters); ``save_g``, ``save_v``, ``save_mats`` are
+    :func:`scratch` arrays."""
+    return 4 * n + 2 + m + nx, 1 + m + COUNTERS
+
+
+@njit(cache=True, inline='always')
+def _save_state(ip: np.ndarray, y: np.ndarray, cs: np.ndarray, min_gap: np.ndarray, counts: np.ndarray,
+                log: np.ndarray, g: np.ndarray, v: np.ndarray, mats: np.ndarray, x_prev: np.ndarray,
+                have_start: bool, vd_a: float, save_f: np.ndarray, save_i: np.ndarray, save_g: np.ndarray,
+                save_v: np.ndarray, save_mats: np.ndarray) -> None:
+    """Save what a call of :func:`run` ending here would leave (its carries as it writes them at its end)."""
+    n = _N(ip)
+    m = _M(ip)
+    rows = 2 * n
+    nx = x_prev.size
+    for i in range(rows):
+        save_f[i] = y[i]
+        save_f[rows + i] = y[i] if have_start else math.nan
+    at = 2 * rows
+    save_f[at] = vd_a
+    for e in range(m):
+        save_f[at + 1 + e] = min_gap[e]
+    for k in range(nx):
+        save_f[at + 1 + m + k] = x_prev[k]
+    save_f[at + 1 + m + nx] = log[0, 0]
+    save_i[0] = 1
+    for e in range(m):
+        save_i[1 + e] = cs[e]
+    for k in range(COUNTERS):
+        save_i[1 + m + k] = counts[k]
+    save_g[...] = g
+    save_v[...] = v
+    save_mats[...] = mats
+
+
+@njit(cache=True, inline='always')
+def _restore_state(ip: np.ndarray, cs: np.ndarray, min_gap: np.ndarray, counts: np.ndarray, log: np.ndarray,
+                   carry_g: np.ndarray, carry_v: np.ndarray, carry_mats: np.ndarray, carry_x: np.ndarray,
+                   carry_y: np.ndarray, carry_s: np.ndarray, save_f: np.ndarray, save_i: np.ndarray,
+                   save_g: np.ndarray, save_v: np.ndarray, save_mats: np.ndarray) -> None:
+    """Put back what :func:`_save_state` saved, except the state y."""
+    m = _M(ip)
+    rows = carry_y.size
+    nx = carry_x.size
+    for i in range(rows):
+        carry_y[i] = save_f[rows + i]
+    at = 2 * rows
+    carry_s[0] = save_f[at]
+    for e in range(m):
+        min_gap[e] = save_f[at + 1 + e]
+    for k in range(nx):
+        carry_x[k] = save_f[at + 1 + m + k]
+    log[0, 0] = save_f[at + 1 + m + nx]
+    for e in range(m):
+        cs[e] = save_i[1 + e]
+    for k in range(COUNTERS):
+        counts[k] = save_i[1 + m + k]
+    carry_g[...] = save_g
+    carry_v[...] = save_v
+    carry_mats[...] = save_mats
+
+
 @njit(cache=True, error_model='numpy')
 def run(
     y: np.ndarray,
@@ -2008,6 +2073,13 @@ def run(
     carry_x: np.ndarray,
     carry_y: np.ndarray,
     carry_s: np.ndarray,
+    restore: bool,
+    save_at: int,
+    save_f: np.ndarray,
+    save_i: np.ndarray,
+    save_g: np.ndarray,
+    save_v: np.ndarray,
+    save_mats: np.ndarray,
 ) -> tuple[int, int, int]:
     """Advance ``y`` (2n,) and its contact state ``cs`` (m,) in place by ``n_steps`` steps of h.
 
@@ -2043,6 +2115,12 @@ def run(
         carry_y: (2n,) the state the last call ended with (NaN: none); the carried values are
             used only when ``y`` still equals it.
         carry_s: (1,) the friction body's acceleration at that end.
+        restore: First put back what a save left (:func:`save_state`; all but ``y``, which the
+            caller puts back, as it reads the tables for it).
+        save_at: Global step index (``step0`` counted) at which to save everything this loop
+            advances except ``y`` and ``log``'s events, as a call ending there would leave it
+            (:func:`save_state`), once (``save_i[0]`` becomes 1); -1: no save.
+        save_f, save_i, save_g, save_v, save_mats: The save (:func:`save_sizes`).
 
     Returns:
         ``(steps taken, status, lattice site after them)``; fewer steps than asked when the
@@ -2088,6 +2166,10 @@ def run(
     # What the last call left (gaps, rates and accelerations at its end, the inputs it held) is
     # used as it is when the state is the one it ended with: a run cut into calls then takes
     # exactly the steps of one call. A state set from outside is looked at afresh.
+    if restore:
+        _restore_state(ip, cs, min_gap, counts, log, carry_g, carry_v, carry_mats, carry_x, carry_y, carry_s,
+                       save_f, save_i, save_g, save_v, save_mats)
+    save_local = save_at - step0 if save_at >= 0 and save_i[0] == 0 else -1
     have_start = carry_y.size == rows
     for i in range(rows):
         if have_start and carry_y[i] != y[i]:
@@ -2101,13 +2183,18 @@ def run(
     bext = np.empty(block_row_count(ip, max(1, int(tpar[T_BLOCK]))))
     step = 0
     while step < n_steps:
+        if step == save_local:
+            _save_state(ip, y, cs, min_gap, counts, log, g, v, mats, x_prev, have_start, vd_a,
+                        save_f, save_i, save_g, save_v, save_mats)
+            save_local = -1
         if lane and have_start and slot_of[code] >= 0:
             due = first_record  # the 1-based step after which the next row is recorded
             if record_every > 0 and step + 1 > due:
                 due += (step + 1 - due + record_every - 1) // record_every * record_every
+            stop = save_local if step < save_local else n_steps
             reached, site, row = _lattice_lane(fp, ip, tpar, full[slot_of[code]], site, inputs, x_prev,
                                                not _stop_engaged(ip, cs), cs, y, y_new, z, ext, g, v, min_gap,
-                                               h, step, n_steps, step0, record_every, due, out, row, chain,
+                                               h, step, stop, step0, record_every, due, out, row, chain,
                                                bext)
             if reached > step:
                 counts[COUNT_FAST] += reached - step
@@ -2115,6 +2202,8 @@ def run(
                 step = reached
                 if step >= n_steps:
                     break
+                if step == save_local:
+                    continue  # save first
         src = inputs[step] if inputs.shape[0] > 1 else inputs[0]
         for k in range(nx):
             x[k] = src[k]

@@ -360,6 +360,9 @@ class Simulator:
         columns = 2 * self.system.bodies + self._mesh  # the meshes' forces in a row of outputs
         contiguous = columns.size > 0 and np.array_equal(columns, np.arange(columns[0], columns[0] + columns.size))
         self._force_columns = slice(int(columns[0]), int(columns[-1]) + 1) if contiguous else columns
+        self._effort_columns = slice(2 * self.system.bodies + self.system.elements, None)
+        self._force_input_count = self.system.force_inputs.shape[1]
+        self._row = np.empty(self._width)  # write_outputs' row of outputs (overwritten)
         self._inputs_key: tuple | None = None
         self._inputs_now = np.zeros((1, len(names)))
         self._forget()
@@ -401,6 +404,15 @@ class Simulator:
         g, v, mats = kernel.scratch(self.system.bodies, self.system.elements, self.system.inputs)
         n = 2 * self.system.bodies
         self._carry = (g, v, mats, np.full(self.system.inputs, np.nan), np.full(n, np.nan), np.zeros(1))
+        # where the kernel saves its state at the last multiple of the block before a call's end
+        size_f, size_i = kernel.save_sizes(self.system.bodies, self.system.elements, self.system.inputs)
+        self._save = (np.zeros(size_f), np.zeros(size_i, dtype=np.int64),
+                      *kernel.scratch(self.system.bodies, self.system.elements, self.system.inputs))
+        m = self.system.elements
+        self._saved_y = self._save[0][:n]
+        self._saved_min_gap = self._save[0][2 * n + 1: 2 * n + 1 + m]
+        self._saved_log_count = self._save[0][-1:]
+        self._saved_counts = self._save[1][1 + m:]
 
     def reset_min_gap(self) -> None:
         """Restart the running minimum of every mesh's drive gap and the step counts.
@@ -411,16 +423,13 @@ class Simulator:
         self._min_gap = np.full(self.system.elements, np.inf)
         self._counts = np.zeros(kernel.COUNTERS, dtype=np.int64)
         self.clear_events()
-        if self._behind is not None:
-            steps, (y, cs, carry, _, _, logged), *rest = self._behind
-            self._behind = (steps, (y, cs, carry, self._min_gap.copy(), self._counts.copy(), logged), *rest)
+        self._saved_min_gap[...] = np.inf
+        self._saved_counts[...] = 0
 
     def clear_events(self, capacity: int = 0) -> None:
         """Start an empty log of located events (capacity 0: log none)."""
         self._log = np.zeros((capacity + 1, 3))
-        if self._behind is not None:
-            steps, (y, cs, carry, min_gap, counts, _), *rest = self._behind
-            self._behind = (steps, (y, cs, carry, min_gap, counts, 0.0), *rest)
+        self._saved_log_count[0] = 0.0
 
     @property
     def events(self) -> np.ndarray:
@@ -585,11 +594,12 @@ class Simulator:
 
         The kernel takes K steps at once where it can (:data:`~antibacklash_ros.model.tables.BLOCK`),
         only at global step indices that are multiples of K and with the inputs of all K known.
-        A call ending between two multiples therefore leaves the state (y, contact, carries,
-        minima, counters, events) at the last multiple, with the inputs applied since, and
-        shows the state at its end from single steps taken from there; the next call goes on
-        from the multiple with those inputs and its own. Any cut of a run into calls so takes
-        the same steps as one call, bit for bit.
+        A call ending between two multiples therefore has the kernel save its state (y, contact,
+        carries, minima, counters, event count) at the last multiple, with the inputs applied
+        since, and shows the state at its end from single steps taken on from there in the same
+        kernel call; the next call goes on from the saved multiple with those inputs and its own
+        (the kernel puts its save back). Any cut of a run into calls so takes the same steps as
+        one call, bit for bit.
         """
         if self.diverged:
             raise DivergedError('the simulation diverged; reset it')
@@ -617,12 +627,10 @@ class Simulator:
             span = self._joined(pending, count, inputs, n)
         aligned = max(origin, end // block * block)
         self.steps = origin
-        row = self._span(aligned - origin, span, record_every, start, out, 0)
+        self._span(end - origin, span, record_every, start, out, behind is not None, aligned if aligned < end else -1)
         if aligned < end:
-            saved = self._saved_state()
             rest = span[aligned - origin:] if span.shape[0] > 1 else span
-            self._span(end - aligned, rest, record_every, start, out, row)
-            self._behind = (aligned, saved, rest, end - aligned, self.y.tobytes(), self._cs.tobytes())
+            self._behind = (aligned, rest, end - aligned, self.y.tobytes(), self._cs.tobytes())
         if rows == 0:
             return self._empty_trajectory  # zero-size arrays: nothing a caller could change
         times = (first_index + record_every * np.arange(rows)) * self.time_step
@@ -641,34 +649,29 @@ class Simulator:
         width = inputs.shape[1]
         return np.concatenate([np.broadcast_to(pending, (count, width)), np.broadcast_to(inputs, (n, width))])
 
-    def _saved_state(self) -> tuple:
-        """Copies of everything the kernel advances (the state at a multiple of the block)."""
-        return (self.y.copy(), self._cs.copy(), tuple([c.copy() for c in self._carry]), self._min_gap.copy(),
-                self._counts.copy(), float(self._log[0, 0]))
-
     def _take_up_behind(self) -> tuple[int, np.ndarray, int] | None:
         """Go back to the state the last call left at its last multiple of the block, if the
         state it showed is still the one now (the same bits); returns (that step, the inputs
-        applied since: one row per step or one for all, their count)."""
+        applied since: one row per step or one for all, their count). Puts back y; the kernel
+        puts back the rest of its save (``restore``)."""
         behind, self._behind = self._behind, None
         if behind is None:
             return None
-        steps, (y, cs, carry, min_gap, counts, logged), pending, count, shown_y, shown_cs = behind
+        steps, pending, count, shown_y, shown_cs = behind
         if self.steps - steps != count or self.y.tobytes() != shown_y or self._cs.tobytes() != shown_cs:
             return None  # a state set from outside: it is taken as it is
-        # the saved copies are nobody else's: the kernel's arrays become them (y stays the same object)
-        self.y[...] = y
-        self._cs, self._carry, self._min_gap, self._counts = cs, carry, min_gap, counts
-        self._log[0, 0] = logged
+        self.y[...] = self._saved_y
         return steps, pending, count
 
     def _span(self, n: int, inputs: np.ndarray, record_every: int, after: int, out: np.ndarray,
-              row0: int) -> int:
+              restore: bool, save_at: int) -> None:
         """Advance the kernel's state by n steps from ``self.steps``; record the rows of global
-        step indices (multiples of ``record_every``) above ``after`` into ``out`` from ``row0``.
+        step indices (multiples of ``record_every``) above ``after`` into ``out``.
 
-        Returns the next free row of ``out``.
+        ``restore``: the kernel first puts back its save (y is back already); ``save_at``: the
+        global step at which it saves its state again (-1: none).
         """
+        row0 = 0
         if record_every > 0:
             first_index = (max(self.steps, after) // record_every + 1) * record_every
             first = first_index - self.steps
@@ -678,6 +681,8 @@ class Simulator:
         need = self._need
         rk4_only = self.method == 'rk4'
         nb, weights, pitch = self._bodies, self._rigid_weights, self._pitch
+        save = self._save
+        save[1][0] = 0  # not saved yet
         while done_total < n:
             # System.roll of the positions, the same operations
             tables, site = self._prepare_tables(float(self.y[:nb] @ weights) / pitch)
@@ -692,7 +697,9 @@ class Simulator:
                 self.y, self._cs, remaining, self.time_step, part, self._packed.fp, self._packed.ip, tpar,
                 slot_of, full, fine, gen, breaks, self._substeps, record_every, first_here, out[row0:],
                 self._min_gap, self._counts, site, need, rk4_only, self.steps, self._log, *self._carry,
+                restore, save_at, *save,
             )
+            restore = False
             if record_every > 0 and done >= first_here:
                 row0 += 1 + (done - first_here) // record_every
             done_total += done
@@ -702,7 +709,6 @@ class Simulator:
                 raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
             if status == kernel.STATUS_NEED_TABLE:
                 tables.add(int(need[0]))
-        return min(row0, out.shape[0])
 
     def _trajectory(self, times: np.ndarray, rows: np.ndarray) -> Trajectory:
         if rows.shape[0] == 0:
@@ -716,8 +722,8 @@ class Simulator:
         te = state[:, :n] @ sysm.transmission_error
         return Trajectory(times, state, mesh, rate, rows[:, 2 * n + self._mesh], te, rows[:, 2 * n + m:])
 
-    def _row_now(self, x: np.ndarray | None = None) -> np.ndarray:
-        row = np.empty(self._width)
+    def _row_now(self, x: np.ndarray | None = None, row: np.ndarray | None = None) -> np.ndarray:
+        row = np.empty(self._width) if row is None else row
         x = self._inputs_for(self.torque)[0] if x is None else x
         coulomb = self.system.coulomb
         band = False
@@ -731,33 +737,57 @@ class Simulator:
         self._kernel.outputs(self._packed.fp, self._packed.ip, self._cs, self.y, x, band, g, v, row)
         return row
 
+    def write_outputs(self, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray, mesh: np.ndarray,
+                      mesh_rate: np.ndarray, force: np.ndarray, contact: np.ndarray) -> float:
+        """Write the outputs at the current instant into the caller's arrays (what
+        :meth:`snapshot` returns, without allocating: a node fills its messages with it).
+
+        Args:
+            position: Out: q (n,) [rad, m].
+            velocity: Out: q' (n,) [rad/s, m/s].
+            effort: Out: the external force on each body (n,) [N m or N].
+            mesh: Out: the meshes' deflections x = P q (k,) [m].
+            mesh_rate: Out: their rates (k,) [m/s].
+            force: Out: the mesh forces (k,) [N].
+            contact: Out: per mesh 1 drive flank, 0 in the backlash, -1 back flank (k,) int8.
+
+        Returns:
+            The dynamic transmission error [m].
+        """
+        n = self._bodies
+        y = self.y
+        x = self._inputs_for(self.torque)[0]
+        row = self._row_now(x, self._row)
+        position[:] = y[:n]
+        velocity[:] = y[n:]
+        effort[:] = row[self._effort_columns]
+        force[:] = row[self._force_columns]
+        # the meshes' gaps delta + e + x_ij, classified as System.contact_of does for meshes
+        sysm = self.system
+        error = sysm.gap_error(sysm.roll(y[:n]))[self._mesh] if self._gap_errors else self._no_gap_error
+        return instant.mesh_outputs(self._mesh_projection, self._mesh_offsets, self._force_input_count,
+                                    self._mesh_backlash, self._te_weights, y, x, error, _MESH_SIGNS, mesh, mesh_rate,
+                                    contact)
+
     def snapshot(self) -> Snapshot:
         """Return the outputs at the current instant."""
-        sysm = self.system
-        n = sysm.bodies
-        x = self._inputs_for(self.torque)[0]
-        row = self._row_now(x)
-        k = self._mesh.size
-        mesh, rate, contact = np.empty(k), np.empty(k), np.empty(k, dtype=np.int8)
-        # the meshes' gaps delta + e + x_ij, classified as System.contact_of does for meshes
-        error = sysm.gap_error(sysm.roll(self.y[:n]))[self._mesh] if self._gap_errors else self._no_gap_error
-        te = instant.mesh_outputs(self._mesh_projection, self._mesh_offsets, sysm.force_inputs.shape[1],
-                                  self._mesh_backlash, self._te_weights, self.y, x, error, _MESH_SIGNS, mesh, rate,
-                                  contact)
-        effort = row[2 * n + sysm.elements:]
+        n, k = self._bodies, self._mesh.size
+        state, effort = np.empty(2 * n), np.empty(n)
+        mesh, rate, force, contact = np.empty(k), np.empty(k), np.empty(k), np.empty(k, dtype=np.int8)
+        te = self.write_outputs(state[:n], state[n:], effort, mesh, rate, force, contact)
         return Snapshot(
             time=self.time,
-            state=self.y.copy(),
+            state=state,
             mesh=mesh,
             mesh_rate=rate,
-            force=row[self._force_columns],
+            force=force,
             contact=contact,
             te=te,
             torque=self.torque,
             delta1=self.delta1,
             rack_force=self.rack_force,
             applied_rack_force=float(effort[-1]),
-            effort=effort.copy(),
+            effort=effort,
         )
 
     def applied_rack_force(self) -> float:
