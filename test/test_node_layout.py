@@ -193,3 +193,28 @@ def test_layout_applies_the_preload_to_the_kinds_input() -> None:
     sim = Simulator.from_config(load_config(overrides=['mechanism.kind=single_pinion', *CONSTANT]))
     NodeLayout.of(sim.mechanism).apply(sim, 5.0, 0.0, 123.0)  # no preload: the value goes nowhere
     assert sim.commands == {} and np.isfinite(sim.snapshot().te)
+
+
+@pytest.mark.parametrize(('kind', 'extra'), [(kind, ()) for kind in KINDS] + [
+    ('three_pinion', ('preload.delta1=0.0',)),  # the unloaded branch floats: contact 0 on two meshes
+    ('three_pinion', ('input.torque=-400',)),  # the back flank: contact -1
+])
+def test_messages_filled_from_the_simulator_are_those_of_its_snapshot(kind: str, extra: tuple[str, ...]) -> None:
+    """The node writes the simulator's outputs straight into its messages (``fill_from``): byte for
+    byte what ``fill`` writes from ``snapshot()`` (checked field by field above), every tick of a run
+    whose contacts change; a field written into another's place fails."""
+    sim = Simulator.from_config(load_config(overrides=[f'mechanism.kind={kind}', 'input.torque=10', *extra]))
+    layout = NodeLayout.of(sim.mechanism)
+    direct, from_snapshot = OutputMessages('/twin', layout), OutputMessages('/twin', layout)
+    seen = set()
+    for tick in range(40):
+        sim.advance(0.00037)
+        direct.fill_from(sim, 1000 + tick, 2000 + tick)
+        snap = sim.snapshot()
+        from_snapshot.fill(snap, 1000 + tick, 2000 + tick)
+        seen.update(int(c) for c in snap.contact)
+        for name in ('joint_states', 'mesh_states', 'contact', 'dte', 'clock', 'sim_time'):
+            assert getattr(direct, name).encode() == getattr(from_snapshot, name).encode(), (tick, name)
+    assert np.abs(snap.mesh).min() > 0 and np.abs(snap.force).max() > 0 and snap.te != 0  # numbers, not zeros
+    if extra:
+        assert seen & {0, -1}, f'contacts seen: {seen}'

@@ -51,7 +51,7 @@ from antibacklash_ros.node.wire import (
 )
 
 if TYPE_CHECKING:
-    from antibacklash_ros.model.simulator import Snapshot
+    from antibacklash_ros.model.simulator import Simulator, Snapshot
     from antibacklash_ros.node.commands import Inputs
     from antibacklash_ros.node.layout import NodeLayout
 
@@ -98,18 +98,35 @@ class OutputMessages:
         """
         y = snap.state
         js = self.joint_states
-        js.set_stamp(stamp_ns)
         n = self._bodies
         js.position[:] = y[:n]
         js.velocity[:] = y[n:]
         js.effort[:] = snap.effort  # the external load on each joint, as the model defines it
         ms = self.mesh_states
-        ms.set_stamp(stamp_ns)
         ms.position[:] = snap.mesh
         ms.velocity[:] = snap.mesh_rate
         ms.effort[:] = snap.force
         self.contact.data[:] = snap.contact
         self.dte.value[0] = snap.te
+        self._set_times(stamp_ns, time_ref_ns)
+
+    def fill_from(self, sim: Simulator, stamp_ns: int, time_ref_ns: int) -> None:
+        """Fill the tick's outputs from the simulator's state now: what :meth:`fill` writes from
+        ``sim.snapshot()``, written by the simulator straight into the messages.
+
+        Args:
+            sim: The simulator at the end of the tick.
+            stamp_ns: The tick's header stamp: ROS time [ns].
+            time_ref_ns: Simulated time at the end of the tick [ns] (``/clock`` and ``sim_time``).
+        """
+        js, ms = self.joint_states, self.mesh_states
+        self.dte.value[0] = sim.write_outputs(js.position, js.velocity, js.effort, ms.position, ms.velocity,
+                                              ms.effort, self.contact.data)
+        self._set_times(stamp_ns, time_ref_ns)
+
+    def _set_times(self, stamp_ns: int, time_ref_ns: int) -> None:
+        self.joint_states.set_stamp(stamp_ns)
+        self.mesh_states.set_stamp(stamp_ns)
         self.clock.set_stamp(time_ref_ns)
         self.sim_time.set_stamp(stamp_ns)
         self.sim_time.set_time_ref(time_ref_ns)

@@ -689,7 +689,10 @@ class AntibacklashTwin(Node):
         time_ref = self._time_ref_ns()
         if self._clock_pub is not None:
             stamp_ns = time_ref
-        out.fill(self._sensor.measure(time_ref, self._sim.snapshot()), stamp_ns, time_ref)
+        if self._sensor.enabled:
+            out.fill(self._sensor.measure(time_ref, self._sim.snapshot()), stamp_ns, time_ref)
+        else:  # the model's state itself, written straight into the messages
+            out.fill_from(self._sim, stamp_ns, time_ref)
         if self._clock_pub is not None:
             self._clock_pub.publish(out.clock.encode())
         self._joint_pub.publish(out.joint_states.encode())
@@ -859,6 +862,7 @@ def run(args: list[str]) -> int:
         the log), 1 when it failed while running.
     """
     startup.restore_interrupts()
+    startup.prefer_asynchronous_publication()
     # The tick thread runs Python back to back at real_time_factor 0: let the executor thread have
     # the GIL within a millisecond when a command arrives (the default is 5 ms).
     sys.setswitchinterval(0.001)
