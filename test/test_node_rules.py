@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import sys
 
 import pytest
@@ -132,25 +131,3 @@ def test_compile_notice_follows_the_cache(tmp_path, monkeypatch):
     assert 'cached' in startup.warm_up_notice(True)
     assert len(startup.warm_up_notice(False).splitlines()) == len(startup.warm_up_notice(True).splitlines()) == 1
 
-
-@pytest.mark.parametrize(('given', 'expected'), [(None, 'ASYNCHRONOUS'), ('SYNCHRONOUS', 'SYNCHRONOUS')])
-def test_the_twin_asks_fast_dds_for_asynchronous_publication_unless_told(monkeypatch, given, expected):
-    """rclpy reads RMW_FASTRTPS_PUBLICATION_MODE when it initialises: the twin's entry point sets
-    its default (ASYNCHRONOUS) before that, and a mode the user set is kept."""
-    from antibacklash_ros.node import twin_node
-
-    if given is None:
-        monkeypatch.delenv('RMW_FASTRTPS_PUBLICATION_MODE', raising=False)
-    else:
-        monkeypatch.setenv('RMW_FASTRTPS_PUBLICATION_MODE', given)
-    seen = []
-
-    def init(**_kwargs):
-        seen.append(os.environ.get('RMW_FASTRTPS_PUBLICATION_MODE'))
-        raise KeyboardInterrupt  # run() then returns before creating anything
-
-    monkeypatch.setattr(twin_node.rclpy, 'init', init)
-    monkeypatch.setattr(twin_node.sys, 'setswitchinterval', lambda _interval: None)
-    monkeypatch.setattr(twin_node.startup, 'restore_interrupts', lambda: None)  # pytest keeps its SIGINT
-    assert twin_node.run(['antibacklash_twin']) == 0
-    assert seen == [expected]

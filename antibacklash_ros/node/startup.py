@@ -162,22 +162,6 @@ def command_line_parameters(args: Sequence[str]) -> list[tuple[str, str]]:
     return pairs
 
 
-PUBLICATION_MODE_VARIABLE = 'RMW_FASTRTPS_PUBLICATION_MODE'
-"""rmw_fastrtps's choice of how a publish is sent (read when rclpy initialises; other RMWs ignore it)."""
-
-PUBLICATION_MODE = 'ASYNCHRONOUS'
-"""The twin's default for it: a publish hands the sample to Fast DDS's sending thread instead of
-sending it in the tick (``SYNCHRONOUS``, Jazzy's default). The five publishes of a tick then cost
-the node about 0.1 of a core less at 1 kHz (README, "Node"), and the samples still leave in the
-order they were published, reliably."""
-
-
-def prefer_asynchronous_publication() -> None:
-    """Ask rmw_fastrtps for asynchronous publication, unless the environment already chose a mode
-    (a user's ``RMW_FASTRTPS_PUBLICATION_MODE`` wins). Call before ``rclpy.init``."""
-    os.environ.setdefault(PUBLICATION_MODE_VARIABLE, PUBLICATION_MODE)
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run the twin (see :func:`antibacklash_ros.node.twin_node.run`).
 

@@ -862,7 +862,6 @@ def run(args: list[str]) -> int:
         the log), 1 when it failed while running.
     """
     startup.restore_interrupts()
-    startup.prefer_asynchronous_publication()
     # The tick thread runs Python back to back at real_time_factor 0: let the executor thread have
     # the GIL within a millisecond when a command arrives (the default is 5 ms).
     sys.setswitchinterval(0.001)
