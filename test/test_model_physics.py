@@ -182,6 +182,43 @@ def test_restarting_the_minima_between_chunks_changes_no_step() -> None:
     assert np.array_equal(chunked.min_gap, whole.min_gap)
 
 
+def test_tables_built_beside_the_run_change_no_step(monkeypatch) -> None:
+    """A node builds the tables of neighbouring contact states beside the run
+    (``prefetch_tables``) and before its first tick (``prepare_neighbour_tables``); torque
+    reversals with no preload then enter them without building them, and step bit for bit as
+    a run that builds every table when it first needs it."""
+    from antibacklash_ros.model import simulator as simulator_module
+
+    def reversals(sim: Simulator) -> np.ndarray:
+        states = []
+        for k in range(60):
+            sim.torque = 24.0 if (k // 3) % 2 == 0 else -24.0
+            sim.advance(0.00037)
+            states.append(sim.y.copy())
+        return np.array(states)
+
+    monkeypatch.setattr(simulator_module, '_TABLE_CACHE', {})
+    on_demand = simulator('preload.delta1=0.0')
+    expected = reversals(on_demand)
+    built_on_demand = on_demand._tables.count  # noqa: SLF001
+    assert built_on_demand > 3  # the reversals enter several contact states
+
+    monkeypatch.setattr(simulator_module, '_TABLE_CACHE', {})
+    beside = simulator('preload.delta1=0.0')
+    beside.prefetch_tables = True
+    beside.prepare_neighbour_tables()
+    tables = beside._tables  # noqa: SLF001
+    start = int(beside.contact_state @ 3 ** np.arange(beside.contact_state.size))
+    assert all(tables.slot_of[code] >= 0 for code in tables.neighbours(start))
+    # codes: sum of state_e 3^e (0 in the backlash, 1 drive flank, 2 back flank) over the 4 meshes
+    assert sorted(tables.neighbours(0)) == [1, 2, 3, 6, 9, 18, 27, 54]  # from the backlash: either flank
+    assert sorted(tables.neighbours(40)) == [13, 31, 37, 39]  # from the drive flanks: into the backlash
+    assert sorted(tables.neighbours(2 + 3)) == [2, 3, 5 + 9, 5 + 18, 5 + 27, 5 + 54]
+    assert np.array_equal(reversals(beside), expected)
+    tables.finish_prefetch()
+    assert tables.count >= built_on_demand
+
+
 def test_rack_end_stop_holds_the_rack() -> None:
     """With travel limits, the rack driven by a load stops near the end instead of running away."""
     sim = simulator('load.mode=external', 'input.torque=0', 'load.force=200', 'initial.speed=0',

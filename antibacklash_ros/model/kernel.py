@@ -1601,7 +1601,7 @@ def _rolling_piece(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, u0: float,
                 out[i, j] = tmp[i, j]
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', nogil=True)  # tables are built beside a run (TableSet.prefetch)
 def build_lattice(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, speed: float, u0: float, sites: int,
              substeps: int, breaks: np.ndarray, full: np.ndarray, fine: np.ndarray, block_steps: int) -> None:
     """Site j starts at roll u0 + j v h / p: sites follow the motion, whichever its sense.
@@ -1650,7 +1650,7 @@ def build_lattice(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, s
         _extend_block(fp, ip, state, partial, u0 + j * step_roll, step_roll, single, full[sites + j])
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', nogil=True)  # tables are built beside a run (TableSet.prefetch)
 def build_rolling(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, speed: float, cells: int, substeps: int,
              breaks: np.ndarray, full: np.ndarray, fine: np.ndarray) -> None:
     n = _N(ip)
@@ -1680,7 +1680,7 @@ def build_rolling(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, s
         _extend(fp, ip, state, sub, u0 + du, fine[g])
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', nogil=True)  # tables are built beside a run (TableSet.prefetch)
 def build_halves(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, cells: int, substeps: int,
                    full: np.ndarray, fine: np.ndarray) -> None:
     n = _N(ip)
@@ -1694,7 +1694,7 @@ def build_halves(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, h: float, ce
         _flatten(sub, 2 * n, fine[g])
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', nogil=True)  # tables are built beside a run (TableSet.prefetch)
 def generator_parts(fp: np.ndarray, ip: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """The roll-independent parts of a contact state's system, for generators of any interval.
 

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import queue
+import threading
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -139,11 +142,50 @@ class DivergedError(RuntimeError):
     """The integration produced a non-finite state."""
 
 
+class _TableBuilder:
+    """One daemon thread that builds step tables beside a run (:meth:`TableSet.prefetch`).
+
+    The compiled builders release the GIL, so the build runs on another core while the run
+    goes on. The last job submitted runs first (the neighbours of the state entered last are
+    the likeliest next); each gives its result through a Future.
+    """
+
+    def __init__(self) -> None:
+        self._jobs: queue.LifoQueue = queue.LifoQueue()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+
+    def submit(self, build: Callable[[], tuple[np.ndarray, ...]]) -> Future:
+        """Queue ``build()``; its result (or exception) arrives in the returned Future."""
+        future: Future = Future()
+        with self._lock:
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._work, name='antibacklash_tables', daemon=True)
+                self._thread.start()
+        self._jobs.put((future, build))
+        return future
+
+    def _work(self) -> None:
+        while True:
+            future, build = self._jobs.get()
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(build())
+            except BaseException as err:  # noqa: BLE001 - handed to whoever waits for the table
+                future.set_exception(err)
+
+
+_BUILDER = _TableBuilder()
+
+
 class TableSet:
     """The step tables of one mechanism, step and table layout, per visited contact state.
 
     Tables are built when the kernel first enters a contact state (a fraction of a
     second at most) and kept; :meth:`kernel_tables` hands them to the compiled loop.
+    :meth:`prefetch` builds those of the neighbouring states beside the run, so that entering
+    them does not stop it for the build: the tables are the same, and so are the steps.
     """
 
     def __init__(self, simulator_system: System, packed: Packed, h: float, mode: TableMode, *,
@@ -179,16 +221,24 @@ class TableSet:
             breaks.update((b - simulator_system.phase[e]) % 1.0 for b in spline.breaks)
         self.breaks = np.array(sorted(breaks), dtype=float)
         self._kernel: tuple | None = None
+        self._pending: dict[int, Future] = {}
+        self._prefetched: set[int] = set()
+
+    def _build(self, code: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        state = contact_of_code(code, self.system.elements)
+        return build_tables(self.packed, self.system, state, self.mode, self.h, speed=self.speed,
+                            lattice_origin=self.origin, sites=self.sites, block=self.block, compiled=self.compiled)
 
     def add(self, code: int) -> None:
-        """Build the tables of a contact combination."""
+        """Build the tables of a contact combination (or take those :meth:`prefetch` built,
+        waiting for them if they are being built); ``build_time`` counts the time spent here."""
         if self.slot_of[code] >= 0:
             return
         start = time.perf_counter()
-        state = contact_of_code(code, self.system.elements)
-        full, fine, gen = build_tables(self.packed, self.system, state, self.mode, self.h, speed=self.speed,
-                                       lattice_origin=self.origin, sites=self.sites, block=self.block,
-                                       compiled=self.compiled)
+        pending = self._pending.pop(code, None)
+        if pending is not None and pending.cancel():
+            pending = None  # still queued: building it here is sooner than waiting for the queue
+        full, fine, gen = pending.result() if pending is not None else self._build(code)
         if self.count == self._full.shape[0]:
             grow = max(1, self.count)
             self._full = np.concatenate([self._full, np.zeros((grow, *self._full.shape[1:]))])
@@ -201,6 +251,37 @@ class TableSet:
         self.count += 1
         self._kernel = None
         self.build_time += time.perf_counter() - start
+
+    def neighbours(self, code: int) -> list[int]:
+        """The contact combinations one element's change away from ``code``: a mesh from the
+        drive flank or the back flank into the backlash, or out of it to either; an end stop
+        in or out of contact (a spring always acts)."""
+        state = contact_of_code(code, self.system.elements)
+        out = []
+        for e, kind in enumerate(self.system.kind):
+            if kind == ElementKind.MESH:
+                moves = (int(Contact.FREE),) if state[e] != Contact.FREE else (int(Contact.DRIVE), int(Contact.BACK))
+            elif kind == ElementKind.STOP:
+                moves = (int(Contact.FREE) if state[e] == Contact.DRIVE else int(Contact.DRIVE),)
+            else:
+                moves = ()
+            out.extend(code + (c - int(state[e])) * 3**e for c in moves)
+        return out
+
+    def prefetch(self, code: int) -> None:
+        """Start building, on the builder thread, the tables of the neighbours of ``code``
+        (:meth:`neighbours`) that are neither built nor being built (once per code)."""
+        if code in self._prefetched:
+            return
+        self._prefetched.add(code)
+        for other in self.neighbours(code):
+            if self.slot_of[other] < 0 and other not in self._pending:
+                self._pending[other] = _BUILDER.submit(lambda other=other: self._build(other))
+
+    def finish_prefetch(self) -> None:
+        """Install every table :meth:`prefetch` started (waiting for them)."""
+        for code in list(self._pending):
+            self.add(code)
 
     def kernel_tables(self) -> tuple[np.ndarray, ...]:
         """``(tpar, slot_of, full, fine, gen, breaks)`` as the compiled loop takes them."""
@@ -304,6 +385,10 @@ class Simulator:
         # the friction is inside its band.
         self._substeps = max(1, math.ceil(time_step / fallback_step - 1e-9)) if method == 'exponential' else 1
         self._initial = (torque, delta1, rack_force, speed, position)
+        self.prefetch_tables = False
+        """On entering a contact state whose tables had to be built, build those of its neighbours
+        beside the run (:meth:`TableSet.prefetch`): entering them later then does not stop a call
+        for the build (the node's ticks). The steps are the same either way."""
         self.set_mechanism(mechanism)
         self.reset()
 
@@ -343,6 +428,7 @@ class Simulator:
         self._rigid_weights = self.system.rigid_weights
         self._pitch = self.system.pitch
         self._invariant_speed = self.system.invariant_speed
+        self._code_weights = 3 ** np.arange(self.system.elements, dtype=np.int64)  # kernel._code of a state
         names = self.system.force_input_names + self.system.offset_input_names
         self._input_names = names
         # per-call constants and scratch of the outputs (a node calls advance and snapshot each tick)
@@ -709,6 +795,8 @@ class Simulator:
                 raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
             if status == kernel.STATUS_NEED_TABLE:
                 tables.add(int(need[0]))
+        if self.prefetch_tables and n > 0:
+            tables.prefetch(int(self._cs @ self._code_weights))  # the state the call ended in
 
     def _trajectory(self, times: np.ndarray, rows: np.ndarray) -> Trajectory:
         if rows.shape[0] == 0:
@@ -789,6 +877,13 @@ class Simulator:
             applied_rack_force=float(effort[-1]),
             effort=effort,
         )
+
+    def prepare_neighbour_tables(self) -> None:
+        """Build now the tables of the contact states next to the current one (a node's start:
+        the first ticks that leave the start state then find their tables)."""
+        tables, _ = self._prepare_tables(float(self.y[:self._bodies] @ self._rigid_weights) / self._pitch)
+        tables.prefetch(int(self._cs @ self._code_weights))
+        tables.finish_prefetch()
 
     def applied_rack_force(self) -> float:
         """Force the load applies to the rack now [N] (end stops not included)."""

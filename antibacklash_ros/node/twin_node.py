@@ -145,6 +145,7 @@ class AntibacklashTwin(Node):
         _check_topic_names(config)
         with self._warnings_to_log():
             self._sim = Simulator.from_config(config)
+        self._sim.prefetch_tables = True  # a contact state first entered does not stall a tick for its tables
         # Names, sizes and command routes of this mechanism kind (mechanism.kind is read-only).
         self._layout = layout = NodeLayout.of(self._sim.mechanism)
         self._lock = threading.Lock()
@@ -291,6 +292,7 @@ class AntibacklashTwin(Node):
             self._sim.advance(WARM_UP)
             self._sim.snapshot()  # its compiled code too
         self._sim.reset()
+        self._sim.prepare_neighbour_tables()
         self.get_logger().info(f'integrator ready in {time.monotonic() - start:.1f} s')
 
     def _namesake_count(self) -> int:
