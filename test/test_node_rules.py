@@ -131,3 +131,30 @@ def test_compile_notice_follows_the_cache(tmp_path, monkeypatch):
     assert 'cached' in startup.warm_up_notice(True)
     assert len(startup.warm_up_notice(False).splitlines()) == len(startup.warm_up_notice(True).splitlines()) == 1
 
+
+
+def test_serve_raises_the_tick_threads_failure_and_ends_with_ros(monkeypatch):
+    """The twin's executor takes no guard condition: serve() looks at the tick thread's failure
+    between waits and raises it there (run() then exits 1), and returns when ROS shuts down."""
+    from antibacklash_ros.node import twin_node
+
+    class Node:
+        failure = None
+        context = None
+
+    node, waits, up = Node(), [], [True]
+
+    class Executor:
+        def spin_once(self, timeout_sec):
+            waits.append(timeout_sec)
+            if len(waits) == 3:
+                node.failure = RuntimeError('tick failed')
+
+    monkeypatch.setattr(twin_node.rclpy, 'ok', lambda context=None: up[0])
+    with pytest.raises(RuntimeError, match='tick failed'):
+        twin_node.serve(Executor(), node)
+    assert waits == [twin_node.FAILURE_POLL] * 3
+    node.failure, waits[:] = None, []
+    up[0] = False
+    twin_node.serve(Executor(), node)  # ROS is down: nothing to serve
+    assert waits == []

@@ -45,7 +45,8 @@ from rclpy.exceptions import (
     InvalidParameterValueException,
     InvalidTopicNameException,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.validate_topic_name import validate_topic_name
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -194,8 +195,6 @@ class AntibacklashTwin(Node):
 
         self.create_service(Trigger, '~/reset', self._on_reset, qos_profile=SERVICE_QOS)
         self.create_service(SetBool, '~/pause', self._on_pause, qos_profile=SERVICE_QOS)
-        # A failure of the tick thread (or a namesake found at start) ends spin() in the main thread.
-        self._failure_guard = self.create_guard_condition(self._raise_failure)
 
         self._warm_up()
         self._refuse_namesake(created)
@@ -573,10 +572,11 @@ class AntibacklashTwin(Node):
         response.message = 'paused' if paused else 'running'
         return response
 
-    def _raise_failure(self) -> None:
-        """Guard condition callback: re-raise the tick thread's failure in the executor."""
-        if self._failure is not None:
-            raise self._failure
+    @property
+    def failure(self) -> BaseException | None:
+        """What ended the tick thread (an error while ticking, or a namesake found at start);
+        None while it runs. :func:`serve` raises it in the thread that serves the callbacks."""
+        return self._failure
 
     # The tick thread ------------------------------------------------------------------------
 
@@ -614,7 +614,6 @@ class AntibacklashTwin(Node):
             if not isinstance(err, StartupError):
                 self.get_logger().error('tick thread failed:\n' + traceback.format_exc())
             self._failure = err
-            self._failure_guard.trigger()
 
     def _sleep_until_tick(self, next_tick: float, last: float) -> float:
         """Sleep until ``next_tick``, or until a command asks for a tick (not before half a period
@@ -853,6 +852,24 @@ def _check_topic_names(config: Config) -> None:
             raise StartupError(f'{info.name} = {info.default!r}: not a valid topic name ({reason})') from None
 
 
+FAILURE_POLL = 0.1
+"""Longest wait [s] of :func:`serve` for callbacks before it looks at the tick thread again."""
+
+
+def serve(executor: Executor, node: AntibacklashTwin) -> None:
+    """Serve the node's callbacks until ROS shuts down; raise the tick thread's failure here.
+
+    The twin runs on rclpy's EventsExecutor: it dispatches a command in about a tenth of
+    the CPU that the SingleThreadedExecutor's wait-set rebuild costs (README, "Node"), which
+    matters for a servo stack streaming commands at the tick rate. That executor takes no
+    guard condition, so the tick thread's failure is looked at between waits instead.
+    """
+    while rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=FAILURE_POLL)
+        if node.failure is not None:
+            raise node.failure
+
+
 def run(args: list[str]) -> int:
     """Run the twin until Ctrl-C or SIGTERM (``antibacklash_twin`` / ``antibacklash-twin``).
 
@@ -877,18 +894,18 @@ def run(args: list[str]) -> int:
         return 2
     node = None
     status = 0
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     try:
         node = AntibacklashTwin(command_line=args)
         executor.add_node(node)
-        executor.spin()
+        serve(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, InvalidParameterTypeException, InvalidParameterValueException) as err:
         rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {err}')
         status = 2
     except Exception:  # noqa: BLE001 - a failure of the tick thread, already logged with its traceback
-        if node is not None and node._failure is not None:  # noqa: SLF001
+        if node is not None and node.failure is not None:
             status = 1
         elif rclpy.ok():
             raise
