@@ -12,7 +12,7 @@ the contact states, the dynamic transmission error, the inputs when they changed
 (``applied_commands``) and the simulated time (``sim_time``), all stamped with the
 tick's ROS time (TIMEBASE.md of the project). The messages are pre-serialized CDR
 (:mod:`antibacklash_ros.node.wire`). Commands, services and parameter changes are
-handled by the executor in the main thread; a lock keeps them between two ticks, so
+handled by rclpy's EventsExecutor in the main thread (:func:`serve`); a lock keeps them between two ticks, so
 the inputs of a tick are constant over all its steps. Diagnostics and the status line
 are published by the tick thread when due.
 
