@@ -180,6 +180,23 @@ def test_restarting_the_minima_between_chunks_changes_no_step() -> None:
     whole.advance_steps(400)
     assert np.array_equal(chunked.y, whole.y)
     assert np.array_equal(chunked.min_gap, whole.min_gap)
+    # a restart between two multiples of the block (1403 steps): the counters and the event log
+    # after it are those of the steps after it, however the calls are cut
+    for sim in (chunked, whole):
+        sim.advance_steps(3)
+        sim.reset_min_gap()
+        sim.clear_events(100)
+    whole.advance_steps(3000)
+    done = 0
+    while done < 3000:
+        n = min(int(rng.integers(1, 97)), 3000 - done)
+        chunked.advance_steps(n)
+        done += n
+    assert np.array_equal(chunked.y, whole.y)
+    # the 3 steps pending since the multiple at 1400 are taken again after the restart and count there
+    assert np.array_equal(chunked.step_counts, whole.step_counts) and whole.step_counts.sum() == 3003
+    assert chunked.counters == whole.counters
+    assert len(whole.events) > 0 and np.array_equal(chunked.events, whole.events)
 
 
 def test_tables_built_beside_the_run_change_no_step(monkeypatch) -> None:

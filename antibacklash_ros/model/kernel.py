@@ -1976,12 +1976,24 @@ def _lattice_lane(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, table: np.nd
     return step, site, row
 
 
+@njit(cache=True)
+def save_offsets(rows: int, m: int, nx: int) -> tuple[int, int, int, int, int, int]:
+    """Where each part of the float save of :func:`run` starts (the state y at 0, ``rows`` = 2n
+    values): ``(carried state, carried acceleration, minima, carried inputs, event count, size)``.
+    The int save holds the done flag, then the m contact states, then the counters."""
+    carry_y = rows
+    accel = 2 * rows
+    minima = accel + 1
+    inputs = minima + m
+    events = inputs + nx
+    return carry_y, accel, minima, inputs, events, events + 1
+
+
 def save_sizes(n: int, m: int, nx: int) -> tuple[int, int]:
-    """Sizes of the save of :func:`run`: ``save_f`` (the state 2n, the carried state 2n, the
-    carried acceleration 1, the minima m, the carried inputs nx, the event count 1) and ``save_i``
-    (done flag 1, contact states m, counters); ``save_g``, ``save_v``, ``save_mats`` are
+    """Sizes of the save of :func:`run`: ``save_f`` (:func:`save_offsets`) and ``save_i`` (done
+    flag 1, contact states m, counters); ``save_g``, ``save_v``, ``save_mats`` are
     :func:`scratch` arrays."""
-    return 4 * n + 2 + m + nx, 1 + m + COUNTERS
+    return save_offsets(2 * n, m, nx)[-1], 1 + m + COUNTERS
 
 
 @njit(cache=True, inline='always')
@@ -1990,20 +2002,19 @@ def _save_state(ip: np.ndarray, y: np.ndarray, cs: np.ndarray, min_gap: np.ndarr
                 have_start: bool, vd_a: float, save_f: np.ndarray, save_i: np.ndarray, save_g: np.ndarray,
                 save_v: np.ndarray, save_mats: np.ndarray) -> None:
     """Save what a call of :func:`run` ending here would leave (its carries as it writes them at its end)."""
-    n = _N(ip)
     m = _M(ip)
-    rows = 2 * n
+    rows = 2 * _N(ip)
     nx = x_prev.size
+    at_y, at_accel, at_min, at_x, at_log, _ = save_offsets(rows, m, nx)
     for i in range(rows):
         save_f[i] = y[i]
-        save_f[rows + i] = y[i] if have_start else math.nan
-    at = 2 * rows
-    save_f[at] = vd_a
+        save_f[at_y + i] = y[i] if have_start else math.nan
+    save_f[at_accel] = vd_a
     for e in range(m):
-        save_f[at + 1 + e] = min_gap[e]
+        save_f[at_min + e] = min_gap[e]
     for k in range(nx):
-        save_f[at + 1 + m + k] = x_prev[k]
-    save_f[at + 1 + m + nx] = log[0, 0]
+        save_f[at_x + k] = x_prev[k]
+    save_f[at_log] = log[0, 0]
     save_i[0] = 1
     for e in range(m):
         save_i[1 + e] = cs[e]
@@ -2023,15 +2034,15 @@ def _restore_state(ip: np.ndarray, cs: np.ndarray, min_gap: np.ndarray, counts: 
     m = _M(ip)
     rows = carry_y.size
     nx = carry_x.size
+    at_y, at_accel, at_min, at_x, at_log, _ = save_offsets(rows, m, nx)
     for i in range(rows):
-        carry_y[i] = save_f[rows + i]
-    at = 2 * rows
-    carry_s[0] = save_f[at]
+        carry_y[i] = save_f[at_y + i]
+    carry_s[0] = save_f[at_accel]
     for e in range(m):
-        min_gap[e] = save_f[at + 1 + e]
+        min_gap[e] = save_f[at_min + e]
     for k in range(nx):
-        carry_x[k] = save_f[at + 1 + m + k]
-    log[0, 0] = save_f[at + 1 + m + nx]
+        carry_x[k] = save_f[at_x + k]
+    log[0, 0] = save_f[at_log]
     for e in range(m):
         cs[e] = save_i[1 + e]
     for k in range(COUNTERS):
@@ -2115,11 +2126,11 @@ def run(
         carry_y: (2n,) the state the last call ended with (NaN: none); the carried values are
             used only when ``y`` still equals it.
         carry_s: (1,) the friction body's acceleration at that end.
-        restore: First put back what a save left (:func:`save_state`; all but ``y``, which the
-            caller puts back, as it reads the tables for it).
+        restore: First put back what a save left (:func:`_restore_state`: all but ``y``, which
+            the caller puts back, as it reads the tables for it).
         save_at: Global step index (``step0`` counted) at which to save everything this loop
             advances except ``y`` and ``log``'s events, as a call ending there would leave it
-            (:func:`save_state`), once (``save_i[0]`` becomes 1); -1: no save.
+            (:func:`_save_state`), once (``save_i[0]`` becomes 1); -1: no save.
         save_f, save_i, save_g, save_v, save_mats: The save (:func:`save_sizes`).
 
     Returns:

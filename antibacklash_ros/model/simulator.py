@@ -21,7 +21,7 @@ import numpy as np
 
 from antibacklash_ros.model import instant, kernel, specialize
 from antibacklash_ros.model.mechanism import Mechanism
-from antibacklash_ros.model.packed import Packed, contact_of_code, pack
+from antibacklash_ros.model.packed import Packed, contact_code, contact_of_code, pack
 from antibacklash_ros.model.stiffness import PeriodicSpline
 from antibacklash_ros.model.system import Contact, ElementKind, System
 from antibacklash_ros.model.tables import (
@@ -428,7 +428,6 @@ class Simulator:
         self._rigid_weights = self.system.rigid_weights
         self._pitch = self.system.pitch
         self._invariant_speed = self.system.invariant_speed
-        self._code_weights = 3 ** np.arange(self.system.elements, dtype=np.int64)  # kernel._code of a state
         names = self.system.force_input_names + self.system.offset_input_names
         self._input_names = names
         # per-call constants and scratch of the outputs (a node calls advance and snapshot each tick)
@@ -495,9 +494,10 @@ class Simulator:
         self._save = (np.zeros(size_f), np.zeros(size_i, dtype=np.int64),
                       *kernel.scratch(self.system.bodies, self.system.elements, self.system.inputs))
         m = self.system.elements
+        _, _, at_min, at_x, at_log, _ = kernel.save_offsets(n, m, self.system.inputs)
         self._saved_y = self._save[0][:n]
-        self._saved_min_gap = self._save[0][2 * n + 1: 2 * n + 1 + m]
-        self._saved_log_count = self._save[0][-1:]
+        self._saved_min_gap = self._save[0][at_min:at_x]
+        self._saved_log_count = self._save[0][at_log:at_log + 1]
         self._saved_counts = self._save[1][1 + m:]
 
     def reset_min_gap(self) -> None:
@@ -724,7 +724,11 @@ class Simulator:
 
     def _block_steps(self) -> int:
         """K of the kernel's blocks (1 when it takes none: Runge-Kutta, a speed that varies)."""
-        return BLOCK if self.method == 'exponential' and self.system.invariant_speed else 1
+        return BLOCK if self.method == 'exponential' and self._invariant_speed else 1
+
+    def _roll(self) -> float:
+        """Roll of the positions now [mesh cycles]: System.roll, the same operations."""
+        return float(self.y[:self._bodies] @ self._rigid_weights) / self._pitch
 
     @staticmethod
     def _joined(pending: np.ndarray, count: int, inputs: np.ndarray, n: int) -> np.ndarray:
@@ -766,12 +770,10 @@ class Simulator:
         done_total = 0
         need = self._need
         rk4_only = self.method == 'rk4'
-        nb, weights, pitch = self._bodies, self._rigid_weights, self._pitch
         save = self._save
         save[1][0] = 0  # not saved yet
         while done_total < n:
-            # System.roll of the positions, the same operations
-            tables, site = self._prepare_tables(float(self.y[:nb] @ weights) / pitch)
+            tables, site = self._prepare_tables(self._roll())
             part = inputs[done_total:] if inputs.shape[0] > 1 else inputs
             remaining = n - done_total
             # first record (1-based within this call) and the rows still to fill
@@ -796,7 +798,7 @@ class Simulator:
             if status == kernel.STATUS_NEED_TABLE:
                 tables.add(int(need[0]))
         if self.prefetch_tables and n > 0:
-            tables.prefetch(int(self._cs @ self._code_weights))  # the state the call ended in
+            tables.prefetch(contact_code(self._cs))  # the state the call ended in
 
     def _trajectory(self, times: np.ndarray, rows: np.ndarray) -> Trajectory:
         if rows.shape[0] == 0:
@@ -881,8 +883,8 @@ class Simulator:
     def prepare_neighbour_tables(self) -> None:
         """Build now the tables of the contact states next to the current one (a node's start:
         the first ticks that leave the start state then find their tables)."""
-        tables, _ = self._prepare_tables(float(self.y[:self._bodies] @ self._rigid_weights) / self._pitch)
-        tables.prefetch(int(self._cs @ self._code_weights))
+        tables, _ = self._prepare_tables(self._roll())
+        tables.prefetch(contact_code(self._cs))
         tables.finish_prefetch()
 
     def applied_rack_force(self) -> float:
