@@ -201,7 +201,7 @@ def test_restarting_the_minima_between_chunks_changes_no_step() -> None:
 
 def test_tables_built_beside_the_run_change_no_step(monkeypatch) -> None:
     """A node builds the tables of neighbouring contact states beside the run
-    (``prefetch_tables``) and before its first tick (``prepare_neighbour_tables``); torque
+    (``prefetch_tables``) and before its first tick (``prepare_start_tables``); torque
     reversals with no preload then enter them without building them, and step bit for bit as
     a run that builds every table when it first needs it."""
     from antibacklash_ros.model import simulator as simulator_module
@@ -223,17 +223,62 @@ def test_tables_built_beside_the_run_change_no_step(monkeypatch) -> None:
     monkeypatch.setattr(simulator_module, '_TABLE_CACHE', {})
     beside = simulator('preload.delta1=0.0')
     beside.prefetch_tables = True
-    beside.prepare_neighbour_tables()
+    beside.prepare_start_tables()
     tables = beside._tables  # noqa: SLF001
     start = int(beside.contact_state @ 3 ** np.arange(beside.contact_state.size))
     assert all(tables.slot_of[code] >= 0 for code in tables.neighbours(start))
+    # every mesh in the backlash (0) or on its drive flank (1): the 16 codes of 0/1 digits
+    drive_or_free = sorted(sum(((b >> e) & 1) * 3**e for e in range(4)) for b in range(16))
+    assert sorted(tables.contact_combinations(start)) == drive_or_free
+    assert sorted(tables.contact_combinations(2 + 2 * 27)) == drive_or_free  # back flanks dropped
+    assert all(tables.slot_of[code] >= 0 for code in drive_or_free)
+    on_demand_codes = set(np.flatnonzero(on_demand._tables.slot_of >= 0).tolist())  # noqa: SLF001
+    assert on_demand_codes <= set(drive_or_free) | set(tables.neighbours(start))  # all there before the first step
+    built_at_start = tables.count
     # codes: sum of state_e 3^e (0 in the backlash, 1 drive flank, 2 back flank) over the 4 meshes
     assert sorted(tables.neighbours(0)) == [1, 2, 3, 6, 9, 18, 27, 54]  # from the backlash: either flank
     assert sorted(tables.neighbours(40)) == [13, 31, 37, 39]  # from the drive flanks: into the backlash
     assert sorted(tables.neighbours(2 + 3)) == [2, 3, 5 + 9, 5 + 18, 5 + 27, 5 + 54]
     assert np.array_equal(reversals(beside), expected)
-    tables.finish_prefetch()
-    assert tables.count >= built_on_demand
+    assert tables.build_time > 0 and tables.count >= built_at_start >= built_on_demand
+
+
+def test_a_node_starting_at_an_end_stop_finds_the_tables_of_its_impact(monkeypatch) -> None:
+    """Started 0.5 mm before an end stop, the rack hits it at once and the impact unloads a mesh
+    within a millisecond: two changes from the start state. ``prepare_start_tables`` builds the
+    neighbours of the states where a stop next to the start is entered or left, so every state
+    the first 5 ms enter has its tables before the first step."""
+    from antibacklash_ros.model import simulator as simulator_module
+
+    stop = ('load.mode=external', 'initial.speed=0.0', 'travel.limits=true', 'initial.position=0.0745',
+            'load.viscous=20.0')
+    monkeypatch.setattr(simulator_module, '_TABLE_CACHE', {})
+    on_demand = simulator(*stop)
+    on_demand.advance(0.005)
+    visited = set(np.flatnonzero(on_demand._tables.slot_of >= 0).tolist())  # noqa: SLF001
+    monkeypatch.setattr(simulator_module, '_TABLE_CACHE', {})
+    ready = simulator(*stop)
+    ready.prepare_start_tables()
+    prepared = set(np.flatnonzero(ready._tables.slot_of >= 0).tolist())  # noqa: SLF001
+    start = 1 + 3 + 9 + 27  # four meshes on their drive flanks, both stops (3^4, 3^5) off
+    assert int(ready.contact_state @ 3 ** np.arange(6)) == start
+    upper = start + 81  # (the rack travels towards the upper end: the stop of 3^4)
+    assert upper in visited and any(code not in ready._tables.neighbours(start) for code in visited)  # noqa: SLF001
+    assert set(ready._tables.neighbours(upper)) <= prepared  # noqa: SLF001
+    assert visited <= prepared
+
+
+def test_the_compiled_loop_is_called_with_one_signature() -> None:
+    """Calls that end between two multiples of the block and change the torque hand the compiled
+    loop C-ordered arrays only: another layout is another signature, compiled (or loaded from the
+    cache, 80 ms) in the middle of a node's tick."""
+    sim = simulator('preload.delta1=0.0')
+    for k in range(12):
+        sim.torque = 24.0 if k % 2 else -24.0
+        sim.advance(0.00037)  # not a multiple of the block: the pending steps join the next call's
+    signatures = sim._tables.compiled.run.signatures  # noqa: SLF001
+    arrays = [t for signature in signatures for t in signature if hasattr(t, 'layout')]
+    assert arrays and all(t.layout == 'C' for t in arrays), signatures
 
 
 def test_rack_end_stop_holds_the_rack() -> None:

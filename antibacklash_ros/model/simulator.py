@@ -37,7 +37,7 @@ from antibacklash_ros.model.tables import (
 )
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator
+    from collections.abc import Callable, Iterable, Iterator
 
     from antibacklash_ros.config.schema import Config
 
@@ -268,6 +268,18 @@ class TableSet:
             out.extend(code + (c - int(state[e])) * 3**e for c in moves)
         return out
 
+    def contact_combinations(self, code: int) -> list[int]:
+        """The contact combinations with every mesh in the backlash or on its drive flank, the
+        other elements (back flanks excepted, end stops, springs) as in ``code``: the states a torque
+        reversal at a small preload crosses within a tick (the loaded branch leaves its flanks
+        while the other takes up its backlash), ``2**meshes`` of them, ``code``'s own among them
+        when none of its meshes is on a back flank."""
+        state = contact_of_code(code, self.system.elements)
+        meshes = [e for e, kind in enumerate(self.system.kind) if kind == ElementKind.MESH]
+        base = code - sum(int(state[e]) * 3**e for e in meshes)
+        return [base + sum(3**e for j, e in enumerate(meshes) if bits >> j & 1)
+                for bits in range(2 ** len(meshes))]
+
     def prefetch(self, code: int) -> None:
         """Start building, on the builder thread, the tables of the neighbours of ``code``
         (:meth:`neighbours`) that are neither built nor being built (once per code)."""
@@ -278,8 +290,17 @@ class TableSet:
             if self.slot_of[other] < 0 and other not in self._pending:
                 self._pending[other] = _BUILDER.submit(lambda other=other: self._build(other))
 
+    def prepare(self, codes: Iterable[int]) -> None:
+        """Build now the tables of ``codes`` not built yet, on this thread and the builder's at
+        once (the compiled builders release the GIL: two cores halve the wait)."""
+        for code in codes:
+            if self.slot_of[code] < 0 and code not in self._pending:
+                self._pending[code] = _BUILDER.submit(lambda code=code: self._build(code))
+        self.finish_prefetch()
+
     def finish_prefetch(self) -> None:
-        """Install every table :meth:`prefetch` started (waiting for them)."""
+        """Install every table :meth:`prefetch` started (waiting for them); those still queued
+        are built here, oldest first, while the builder thread takes the newest."""
         for code in list(self._pending):
             self.add(code)
 
@@ -736,8 +757,13 @@ class Simulator:
         one row for all), then of n new ones (one row if all are the same bits)."""
         if inputs.shape[0] == 1 and pending.shape[0] == 1 and pending.tobytes() == inputs.tobytes():
             return inputs
-        width = inputs.shape[1]
-        return np.concatenate([np.broadcast_to(pending, (count, width)), np.broadcast_to(inputs, (n, width))])
+        # Filled into a C-ordered array: np.concatenate of broadcast rows (stride 0) returns one in
+        # Fortran order, which the compiled loop takes as another signature (a second compile, or
+        # 80 ms to load it from the cache, in the middle of a node's tick).
+        out = np.empty((count + n, inputs.shape[1]))
+        out[:count] = pending
+        out[count:] = inputs
+        return out
 
     def _take_up_behind(self) -> tuple[int, np.ndarray, int] | None:
         """Go back to the state the last call left at its last multiple of the block, if the
@@ -880,12 +906,26 @@ class Simulator:
             effort=effort,
         )
 
-    def prepare_neighbour_tables(self) -> None:
-        """Build now the tables of the contact states next to the current one (a node's start:
-        the first ticks that leave the start state then find their tables)."""
+    def prepare_start_tables(self) -> None:
+        """Build now the tables of the contact states a run is likely to enter first (a node's
+        start, so that its first ticks find them), states a tick may cross several of, too soon
+        for a build beside the run:
+
+        - those next to the current one (:meth:`TableSet.neighbours`);
+        - every combination of meshes in the backlash or on the drive flank
+          (:meth:`TableSet.contact_combinations`): a torque reversal at a small preload;
+        - those next to the states where an end stop next to the current one is entered or left:
+          the impact on a stop unloads a mesh at once.
+        """
         tables, _ = self._prepare_tables(self._roll())
-        tables.prefetch(contact_code(self._cs))
-        tables.finish_prefetch()
+        code = contact_code(self._cs)
+        tables.prefetch(code)
+        codes = tables.contact_combinations(code)
+        stops = self.system.kind == ElementKind.STOP
+        for other in tables.neighbours(code):
+            if np.any((contact_of_code(other, self._cs.size) != self._cs) & stops):
+                codes += tables.neighbours(other)
+        tables.prepare(codes)
 
     def applied_rack_force(self) -> float:
         """Force the load applies to the rack now [N] (end stops not included)."""

@@ -291,7 +291,7 @@ class AntibacklashTwin(Node):
             self._sim.advance(WARM_UP)
             self._sim.snapshot()  # its compiled code too
         self._sim.reset()
-        self._sim.prepare_neighbour_tables()
+        self._sim.prepare_start_tables()
         self.get_logger().info(f'integrator ready in {time.monotonic() - start:.1f} s')
 
     def _namesake_count(self) -> int:
