@@ -245,3 +245,51 @@ def test_replay_and_compare_memory_is_flat_in_the_bag_length(tmp_path, capsys):
     (replay_short, compare_short), (replay_long, compare_long) = peaks[10.0], peaks[40.0]
     assert replay_long - replay_short < 2e6, peaks
     assert compare_long - compare_short < 2e6, peaks
+
+
+# -- the node's rule over a run of commands at once -------------------------------------------
+
+@pytest.mark.parametrize('timeout', [0.0, 0.004])
+@pytest.mark.parametrize('seed', range(6))
+def test_a_run_of_commands_makes_the_events_of_one_command_at_a_time(timeout, seed):
+    """``_Events._take_run`` (a run of Float64 torques at once, numpy) against ``_take`` (one
+    message at a time, the node's rule as replay() applies it) on the same stream, cut into runs at
+    random: rejected values (NaN, inf, beyond input.max_torque, its edge), gaps shorter and longer
+    than the timeout, runs that begin timed out, all rejected or empty. The same events, counters
+    and clock after every run."""
+    from antibacklash_ros.bag.reader import Command, CommandKind, CommandRun
+    from antibacklash_ros.bag.stream_replay import _Events
+
+    config = replace_fields(load_config(None), {'input.command_timeout': timeout, 'input.max_torque': 100.0})
+    rng = np.random.default_rng(seed)
+    n = 400
+    gaps = rng.choice([1_000_000, 2_500_000, 3_999_999, 4_000_000, 4_000_001, 9_000_000, 0], size=n,
+                      p=[0.5, 0.15, 0.05, 0.05, 0.05, 0.15, 0.05])
+    t = T0 + 123_456 + np.cumsum(gaps)
+    values = rng.uniform(-120.0, 120.0, size=n)
+    odd = rng.random(n)
+    values[odd < 0.05] = np.nan
+    values[(odd >= 0.05) & (odd < 0.08)] = np.inf
+    values[(odd >= 0.08) & (odd < 0.11)] = 100.0
+    values[(odd >= 0.11) & (odd < 0.13)] = -np.nextafter(100.0, 200.0)
+    values[150:190] = np.nan  # a long stretch of rejected commands: timed out within it
+    cuts = np.sort(rng.choice(np.arange(1, n), size=25, replace=False))
+    cuts = np.concatenate([[0], cuts, cuts[:3], [n]])  # (empty runs too)
+    cuts.sort()
+    one, runs = _Events(config, T0, iter(())), _Events(config, T0, iter(()))
+    topic = '/torque'
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        for i in range(a, b):
+            one._take([Command(int(t[i]), CommandKind.TORQUE, float(values[i]), topic, 0, i)])
+        if b > a:
+            runs._take_run(CommandRun(CommandKind.TORQUE, topic, t[a:b].copy(), values[a:b].copy(),
+                                      np.arange(a, b)))
+        for name in ('steps', 'torques', 'accepted_steps', 'accepted', 'rejected', 'timeouts', 'last_drive',
+                     'timed_out'):
+            got, want = getattr(runs, name), getattr(one, name)
+            assert got == want or (isinstance(want, list) and np.array_equal(got, want, equal_nan=True)), name
+    assert one.rejected > 40 and one.accepted > 200
+    if timeout:
+        assert one.timeouts > 10  # the gaps above the timeout, the rejected stretch
+    else:
+        assert one.timeouts == 0

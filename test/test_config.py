@@ -135,3 +135,29 @@ def test_geometry_contact_ratio_can_be_imposed() -> None:
     assert rp.contact_ratio == pytest.approx(rp.geometric_contact_ratio)
     with pytest.raises(ConfigError, match='geometry_contact_ratio'):
         load_config(overrides=['stiffness.rack_pinion.geometry_contact_ratio=0.5'])
+
+
+@pytest.mark.parametrize('kind', ['torque', 'preload', 'rack_force'])
+def test_commands_accepted_is_check_command_value_by_value(kind):
+    """The replay's rule over many commands at once takes exactly the values the node's
+    check_command takes: the bounds themselves and the next numbers past them, zero and minus
+    zero, NaN and the infinities."""
+    from antibacklash_ros.config.schema import InputConfig, check_command, commands_accepted
+
+    limits = InputConfig()
+    bound = {'torque': limits.max_torque, 'preload': limits.max_preload, 'rack_force': limits.max_rack_force}[kind]
+    edges = [0.0, -0.0, bound, -bound, np.nextafter(bound, np.inf), np.nextafter(bound, 0.0),
+             -np.nextafter(bound, np.inf), -np.nextafter(bound, 0.0), 5e-324, -5e-324, 1e300, -1e300,
+             np.nan, np.inf, -np.inf, 0.5 * bound, -0.5 * bound]
+    values = np.array(edges + list(np.random.default_rng(3).uniform(-2 * bound, 2 * bound, 200)))
+
+    def node_takes(value: float) -> bool:
+        try:
+            check_command(kind, value, limits)
+        except ConfigError:
+            return False
+        return True
+
+    expected = np.array([node_takes(float(v)) for v in values])
+    assert expected.any() and not expected.all()
+    assert np.array_equal(commands_accepted(kind, values, limits), expected)

@@ -17,7 +17,9 @@ import numpy as np
 _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
 _F64 = struct.Struct('<d')
-_LE = b'\x00\x01'
+LITTLE_ENDIAN = b'\x00\x01'
+"""The first two bytes of a little-endian XCDR1 message (its encapsulation)."""
+_LE = LITTLE_ENDIAN
 NS_PER_S = 1_000_000_000
 
 

@@ -88,6 +88,35 @@ class Command:
 
 
 @dataclass(frozen=True)
+class CommandRun:
+    """Consecutive ``std_msgs/Float64`` commands of one topic, as columns (what
+    :class:`BagScan` yields with ``runs``, for a replay that takes them at once). Each message is
+    one command, unstamped (``stamp`` 0): :meth:`commands` gives them as :class:`Command`.
+
+    Attributes:
+        kind: What they command.
+        topic: Topic they came from.
+        timestamps: Bag times [ns] (int64).
+        values: The commanded values (SI).
+        messages: Index of each one's bag message.
+    """
+
+    kind: CommandKind
+    topic: str
+    timestamps: np.ndarray
+    values: np.ndarray
+    messages: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.timestamps.size)
+
+    def commands(self) -> list[Command]:
+        """The run as one :class:`Command` a message."""
+        return [Command(int(t), self.kind, float(v), self.topic, 0, int(i))
+                for t, v, i in zip(self.timestamps, self.values, self.messages, strict=True)]
+
+
+@dataclass(frozen=True)
 class Rejected:
     """A command message the node refuses for its form, whatever the bounds.
 
@@ -440,13 +469,14 @@ class Block:
         series: Per series role: bag times [ns], header stamps [ns], values (rows of
             ``len(joint_names)`` numbers for ``joint_states``, of 3 for ``applied_commands``).
         resets: ``frame_id`` 'reset' of each ``applied_commands`` row.
-        commands: Commands, in recorded order.
+        commands: Commands, in recorded order (with ``runs``, consecutive Float64 commands of a
+            topic as one :class:`CommandRun`).
         rejected: Command messages refused for their form.
     """
 
     series: dict[Role, tuple[array, array, array]]
     resets: list[bool]
-    commands: list[Command]
+    commands: list[Command | CommandRun]
     rejected: list[Rejected]
 
 
@@ -466,7 +496,7 @@ class BagScan:
     def __init__(self, path: str | Path, topics: BagTopics,
                  roles: Iterable[Role] = COMMAND_ROLES + OUTPUT_ROLES + TIMEBASE_ROLES, *,
                  require: Iterable[Role] = (), require_any: Iterable[Role] = (),
-                 mechanism: MechanismModel | None = None, chunk: int = 8192) -> None:
+                 mechanism: MechanismModel | None = None, chunk: int = 8192, runs: bool = False) -> None:
         self.path = Path(path)
         if not self.path.exists():
             raise BagError(f'{self.path}: no such bag')
@@ -476,6 +506,7 @@ class BagScan:
         self.layout = NodeLayout.of(self.mechanism)
         self.joint_names = self.layout.joint_names
         self.chunk = chunk
+        self.runs = runs
         self.counts: dict[str, int] = {}
         self.rejected = 0
         self.recorded_joints: tuple[str, ...] | None = None
@@ -584,6 +615,19 @@ class BagScan:
         counts = self.counts
         last_stamp: dict[str, int] = {}
         last_time = -(2**63)
+        # With runs: the Float64 commands of one topic read since the last other command, as columns.
+        run_roles = frozenset(r for r in COMMAND_ROLES if r.msgtype is MsgType.FLOAT64) if self.runs else frozenset()
+        run_topic: str | None = None
+        run_t, run_v, run_i = array('q'), array('d'), array('q')
+
+        def end_run() -> None:
+            nonlocal run_topic, run_t, run_v, run_i
+            if run_topic is not None:
+                commands.append(CommandRun(_KIND_OF_ROLE[wanted[run_topic]], run_topic,
+                                           np.frombuffer(run_t, dtype=np.int64), np.frombuffer(run_v),
+                                           np.frombuffer(run_i, dtype=np.int64)))
+                run_topic, run_t, run_v, run_i = None, array('q'), array('d'), array('q')
+
         for conn, timestamp, data in reader.messages(connections=connections):
             if timestamp < last_time:
                 raise BagError(f'{path}: timestamps go back in time on {conn.topic} '
@@ -596,12 +640,21 @@ class BagScan:
             if role not in series and role not in COMMAND_ROLES:
                 continue  # mesh_states, contact: counted, not needed
             if kept >= chunk:
+                end_run()
                 yield block
                 block = fresh()
                 series = block.series
                 commands, rejected, resets = block.commands, block.rejected, block.resets
                 kept = 0
             kept += 1
+            if role in run_roles and len(data) >= 12 and bytes(data[:2]) == decode.LITTLE_ENDIAN:
+                if conn.topic != run_topic:
+                    end_run()
+                    run_topic = conn.topic
+                run_t.append(timestamp)
+                run_v.append(decode.float64(data))
+                run_i.append(index)
+                continue
             sample = _sample(role, data, timestamp, joints)
             if sample is not None:  # the common case, read straight from the bytes
                 stamp, value = sample
@@ -628,6 +681,7 @@ class BagScan:
                     raise _stamps_back(path, conn.topic, counts[conn.topic], stamp, last_stamp[conn.topic])
                 last_stamp[conn.topic] = stamp
             if role in COMMAND_ROLES:
+                end_run()
                 decoded = _decode_command(role, msg, timestamp, conn.topic, index, mechanism)
                 if isinstance(decoded, Rejected):
                     rejected.append(decoded)
@@ -649,6 +703,7 @@ class BagScan:
                     resets.append(msg.header.frame_id == RESET_FRAME_ID)
                 else:
                     values.append(float(msg.data))
+        end_run()
         if kept:
             yield block
 

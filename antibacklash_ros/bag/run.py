@@ -226,7 +226,7 @@ def _replay_streamed(source: str | Path, out: str | Path, config: Config, topics
             isinstance(origin, int) and not isinstance(origin, Origin) or Origin(origin) is not Origin.STAMPS):
         return None
     with BagScan(source, topics, COMMAND_ROLES + (Role.JOINT_STATES,) + TIMEBASE_ROLES,
-                 require_any=COMMAND_ROLES + (Role.APPLIED_COMMANDS,), mechanism=mechanism) as scan:
+                 require_any=COMMAND_ROLES + (Role.APPLIED_COMMANDS,), mechanism=mechanism, runs=True) as scan:
         if any(scan.has(role) for role in (Role.JOINT_STATES, Role.JOINT_COMMANDS) + TIMEBASE_ROLES):
             return None
         if not streamable(config, [_ROLE_KIND[role] for role in _KIND_ROLE.values() if scan.has(role)],

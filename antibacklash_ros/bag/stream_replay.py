@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from antibacklash_ros.bag.messages import NS_PER_S
-from antibacklash_ros.bag.reader import CommandKind
+from antibacklash_ros.bag.reader import CommandKind, CommandRun
 from antibacklash_ros.bag.replay import (
     _CHUNK,
     _STEP_TOLERANCE,
@@ -34,6 +34,7 @@ from antibacklash_ros.bag.replay import (
     layout_of,
     period_ns,
 )
+from antibacklash_ros.config.schema import commands_accepted
 from antibacklash_ros.model.simulator import _CONTACT_SIGN, Simulator
 from antibacklash_ros.model.system import ElementKind
 from antibacklash_ros.node.commands import SAFE_RACK_FORCE, SAFE_TORQUE, CommandLimits, CommandTimeout
@@ -117,6 +118,51 @@ class _Events:
         self.last_drive = rule.command_time(stamp, t) if stamp > 0 and stamp <= t else t
         self.timed_out = False
 
+    def _take_run(self, run: CommandRun) -> None:
+        """:meth:`_take` of each command of a run in turn (one unstamped torque message each), at
+        once: the same events, counts and clock (``test_bag_stream`` holds the two together).
+
+        A message is judged against the drive clock of the last accepted one before it (the
+        ``segment`` it is in); the clock is late from its first message more than the timeout
+        after it on (bag times increase), and only that first one adds the timeout event, unless
+        the clock carried in had timed out already.
+        """
+        t, values, rule = run.timestamps, run.values, self.rule
+        ok = commands_accepted('torque', values, self.limits)
+        accepted = int(ok.sum())
+        segment = np.cumsum(ok) - ok
+        clock = np.concatenate([np.array([self.last_drive], dtype=np.int64), t[ok]])[segment]
+        if rule.enabled:
+            late = t - clock > rule.timeout_ns
+            timeouts = late.copy()
+            timeouts[1:] &= ~(late[:-1] & (segment[1:] == segment[:-1]))
+            if self.timed_out:
+                timeouts &= segment > 0
+        else:
+            timeouts = np.zeros(t.size, dtype=bool)
+        steps = self._steps_of(t)
+        keys = np.concatenate([2 * np.flatnonzero(timeouts), 2 * np.flatnonzero(ok) + 1])
+        order = np.argsort(keys, kind='stable')
+        events = np.concatenate([self._steps_of(clock[timeouts] + rule.timeout_ns + 1), steps[ok]])[order]
+        torques = np.concatenate([np.full(int(timeouts.sum()), SAFE_TORQUE), values[ok]])[order]
+        if events.size and (np.any(np.diff(events) < 0) or (self.steps and events[0] < self.steps[-1])):
+            raise RuntimeError(f'replay events out of step order in the run from {int(t[0])} ns')
+        self.steps.extend(events.tolist())
+        self.torques.extend(torques.tolist())
+        self.accepted += accepted
+        self.rejected += t.size - accepted
+        self.timeouts += int(timeouts.sum())
+        self.accepted_steps.extend(steps[ok].tolist())
+        if accepted:
+            self.last_drive = int(t[ok][-1])
+            self.timed_out = bool(timeouts[segment == accepted].any())
+        else:
+            self.timed_out = self.timed_out or bool(timeouts.any())
+
+    def _steps_of(self, t_ns: np.ndarray) -> np.ndarray:
+        """:meth:`steps_at` of many bag times [ns] (the same operations, element-wise)."""
+        return np.floor(np.maximum(0, t_ns - self.origin) / NS_PER_S / self.step + _STEP_TOLERANCE).astype(np.int64)
+
     def read_block(self) -> None:
         """Take the next block of commands."""
         block = next(self.blocks, None)
@@ -127,6 +173,19 @@ class _Events:
                 self.group = []
             return
         for cmd in block:
+            if isinstance(cmd, CommandRun):
+                if self.group:
+                    self._take(self.group)
+                    self.group = []
+                if cmd.kind is CommandKind.TORQUE:
+                    self._take_run(cmd)
+                else:
+                    for one in cmd.commands():
+                        self._take([one])
+                last = int(cmd.timestamps[-1])
+                self.last_read = self.steps_at(last)
+                self.last_t = max(self.last_t, last)
+                continue
             if self.group and not (cmd.message >= 0 and self.group[0].message == cmd.message):
                 self._take(self.group)
                 self.group = []

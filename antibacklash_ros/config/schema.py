@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from antibacklash_ros.config.choices import (
     BiasSchedule,
     LoadMode,
@@ -349,6 +351,21 @@ def check_command(kind: str, value: float, limits: InputConfig, name: str | None
             f'{label} = {value:g} N: |F| above input.max_rack_force = {limits.max_rack_force:g} N'
         )
     return value
+
+
+def commands_accepted(kind: str, values: np.ndarray, limits: InputConfig) -> np.ndarray:
+    """:func:`check_command` of many values of one kind at once: True where it takes the value
+    (finite and within the bound), False where it refuses it. For a replay's stream of
+    commands; ``test_config`` holds the two to the same answer on the edges."""
+    values = np.asarray(values, dtype=float)
+    ok = np.isfinite(values)
+    if kind == 'torque':
+        return ok & (np.abs(values) <= limits.max_torque)
+    if kind == 'preload':
+        return ok & (values >= 0.0) & (values <= limits.max_preload)
+    if kind == 'rack_force':
+        return ok & (np.abs(values) <= limits.max_rack_force)
+    raise ValueError(f'unknown command kind {kind!r}')
 
 
 INTEGRATOR_METHODS = ('exponential', 'rk4')
