@@ -228,3 +228,91 @@ def test_batched_replay_writes_the_bytes_of_the_per_sample_replay(preload):
     np.testing.assert_array_equal(ta, tb)
     for role in a:
         np.testing.assert_array_equal(a[role], b[role], err_msg=str(role))
+
+
+def _time_reference(t_ns, stamp, ref, source='antibacklash_twin'):
+    types = typestore().types
+    from antibacklash_ros.bag.messages import stamp_of
+
+    msg = types['sensor_msgs/msg/TimeReference'](
+        header=types['std_msgs/msg/Header'](stamp=stamp_of(stamp), frame_id=''), time_ref=stamp_of(ref),
+        source=source)
+    return ('/sim_time', MsgType.TIME_REFERENCE, t_ns, serialize(msg, MsgType.TIME_REFERENCE))
+
+
+def _outputs_by_another_program(change):
+    """300 ticks of joint states, dte and sim_time written by rosbags, with ``change(i, fields)``
+    altering tick i's fields: names, frame, stamp, arrays, source."""
+    from antibacklash_ros.model.mechanism import JOINT_NAMES
+
+    entries = []
+    rng = np.random.default_rng(5)
+    for i in range(300):
+        f = {'names': JOINT_NAMES, 'frame': '', 'stamp': T0 + i * MS, 'position': rng.normal(size=4),
+             'velocity': rng.normal(size=4), 'effort': rng.normal(size=4), 'source': 'antibacklash_twin',
+             'dte': float(rng.normal())}
+        change(i, f)
+        t = T0 + i * MS + 1000
+        msg = joint_state(f['stamp'], f['names'], f['position'], f['velocity'], f['effort'], f['frame'])
+        entries.append(('/joint_states', MsgType.JOINT_STATE, t, serialize(msg, MsgType.JOINT_STATE)))
+        entries.append(('/dte', MsgType.FLOAT64, t + 1, serialize(float64(f['dte']), MsgType.FLOAT64)))
+        entries.append(_time_reference(t + 2, f['stamp'], i * 10 * MS, f['source']))
+    return entries
+
+
+def _nan_stamp(i, f):
+    if i == 200:
+        f['position'][1] = np.nan
+        f['dte'] = np.inf
+
+
+CHANGES = {
+    'alike': lambda i, f: None,
+    'NaN and inf': _nan_stamp,
+    # the same lengths, other bytes: a frame, names in another order, another source
+    'a frame of one tick': lambda i, f: f.update(frame='odom') if i == 150 else None,
+    'names swapped at one tick': lambda i, f: f.update(names=(f['names'][1], f['names'][0], *f['names'][2:]))
+    if i == 77 else None,
+    'another source': lambda i, f: f.update(source='antibacklash_twim') if i == 260 else None,
+    # other lengths: an array missing, a longer frame
+    'no velocity at one tick': lambda i, f: f.update(velocity=np.zeros(0)) if i == 10 else None,
+    'stamp back inside a batch': lambda i, f: f.update(stamp=f['stamp'] - 5 * MS) if i == 123 else None,
+}
+
+
+@pytest.mark.parametrize('plugin,version', [FORMATS[0], FORMATS[1]])
+@pytest.mark.parametrize('case', list(CHANGES))
+def test_outputs_read_in_batches_are_those_read_one_at_a_time(tmp_path, case, plugin, version, monkeypatch):
+    """The output series of a bag written by rosbags are read in batches of one layout (the
+    messages alike but for their numbers); where a message differs (a frame, names in another
+    order, another source, other lengths, a stamp going back) the reader must give what it gives
+    reading every message by itself: the same series bit for bit (NaN too), the same joint names,
+    the same error naming the same message."""
+    import antibacklash_ros.bag.reader as reader
+    from antibacklash_ros.bag.errors import BagError
+
+    path = rosbags_bag(tmp_path / 'bag', _outputs_by_another_program(CHANGES[case]), plugin, version)
+
+    def read():
+        try:
+            c = read_bag(path, TOPICS)
+        except BagError as err:
+            return str(err)
+        return (c.joint_states.times, c.joint_states.stamps, c.joint_states.values, c.dte.times, c.dte.stamps,
+                c.dte.values, c.sim_time.times, c.sim_time.stamps, c.sim_time.values, c.recorded_joints)
+
+    batched = read()
+    monkeypatch.setattr(reader, '_LAYOUTS', {})
+    alone = read()
+    if case == 'stamp back inside a batch':
+        assert isinstance(batched, str) and 'message 124' in batched and batched == alone
+        return
+    assert not isinstance(batched, str), batched
+    for a, b in zip(batched, alone, strict=True):
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True)
+        else:
+            assert a == b
+    assert len(batched[0]) == 300
+    if case == 'names swapped at one tick':  # read by name: the swapped columns back in place
+        assert np.isfinite(batched[2]).all()

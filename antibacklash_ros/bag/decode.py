@@ -11,6 +11,7 @@ or odd data), in which case the caller falls back to ``rosbags``.
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -88,3 +89,109 @@ def joint_state(data: bytes | memoryview) -> tuple[int, str, list[str], np.ndarr
         return stamp, frame, names, arrays[0], arrays[1], arrays[2]
     except (ValueError, struct.error, UnicodeDecodeError):
         return None
+
+
+# -- many messages of one layout at once ------------------------------------------------------
+
+@dataclass(frozen=True)
+class FixedLayout:
+    """Where the numbers of a message are, for the messages laid out byte for byte as one
+    template but for those numbers (the same names, frame and lengths: a node's outputs).
+
+    Attributes:
+        template: The first message's bytes.
+        stamp_at: Offset of the header stamp (int32 sec, uint32 nanosec), or -1 for none.
+        fields: (offset, count) of each float64 array read, in order.
+        variable: Bytes that may differ from the template: the stamp, the fields and any other
+            number array of the message.
+        time_at: Offset of a second time (TimeReference's ``time_ref``), or -1.
+    """
+
+    template: bytes
+    stamp_at: int
+    fields: tuple[tuple[int, int], ...]
+    variable: np.ndarray
+    time_at: int = -1
+
+    def matrix(self, datas: list[bytes]) -> np.ndarray | None:
+        """The messages as rows of an (n, length) uint8 array, or None when one of them differs
+        from the template outside the numbers (then each is read as it comes)."""
+        size = len(self.template)
+        if any(len(d) != size for d in datas):
+            return None
+        rows = np.frombuffer(b''.join(datas), dtype=np.uint8).reshape(len(datas), size)
+        fixed = ~self.variable
+        if not np.array_equal(rows[:, fixed], np.broadcast_to(np.frombuffer(self.template, dtype=np.uint8)[fixed],
+                                                              (len(datas), int(fixed.sum())))):
+            return None
+        return rows
+
+    def stamps(self, rows: np.ndarray) -> np.ndarray:
+        """The header stamps of the rows [ns] (as :func:`joint_state` reads one)."""
+        return _times(rows, self.stamp_at)
+
+    def times(self, rows: np.ndarray) -> np.ndarray:
+        """The second time of the rows [ns] (``time_ref``, as :func:`time_reference` reads it)."""
+        return _times(rows, self.time_at)
+
+    def field(self, rows: np.ndarray, k: int) -> np.ndarray:
+        """Field ``k`` of the rows: an (n, count) float64 array."""
+        at, count = self.fields[k]
+        return np.ascontiguousarray(rows[:, at:at + 8 * count]).view('<f8').reshape(rows.shape[0], count)
+
+
+def _times(rows: np.ndarray, at: int) -> np.ndarray:
+    """int32 sec and uint32 nanosec at ``at`` of every row, as ns."""
+    sec = np.ascontiguousarray(rows[:, at:at + 4]).view('<i4').ravel().astype(np.int64)
+    nsec = np.ascontiguousarray(rows[:, at + 4:at + 8]).view('<u4').ravel().astype(np.int64)
+    return sec * NS_PER_S + nsec
+
+
+def _variable(size: int, ranges: list[tuple[int, int]]) -> np.ndarray:
+    mask = np.zeros(size, dtype=bool)
+    for start, stop in ranges:
+        mask[start:stop] = True
+    return mask
+
+
+def float64_layout(data: bytes | memoryview) -> FixedLayout | None:
+    """The layout of a Float64 like this one (``data`` read as :func:`float64` reads it), or None."""
+    data = bytes(data)
+    if float64(data) is None:
+        return None
+    return FixedLayout(data, -1, ((4, 1),), _variable(len(data), [(4, 12)]))
+
+
+def time_reference_layout(data: bytes | memoryview) -> FixedLayout | None:
+    """The layout of a TimeReference like this one: its stamp and ``time_ref``
+    (:meth:`FixedLayout.times`), as :func:`time_reference` reads them; or None."""
+    data = bytes(data)
+    if time_reference(data) is None:
+        return None
+    _, _, at = _header(data)
+    at += -(at - 4) % 4
+    return FixedLayout(data, 4, (), _variable(len(data), [(4, 12), (at, at + 8)]), time_at=at)
+
+
+def joint_state_layout(data: bytes | memoryview) -> FixedLayout | None:
+    """The layout of a JointState like this one: its stamp and its position, velocity and
+    effort arrays (fields 0, 1, 2), as :func:`joint_state` reads them; or None."""
+    data = bytes(data)
+    if joint_state(data) is None:
+        return None
+    _, _, at = _header(data)
+    at += -(at - 4) % 4
+    (count,) = _U32.unpack_from(data, at)
+    at += 4
+    for _ in range(count):
+        _, at = _string(data, at)
+    fields = []
+    for _ in range(3):
+        at += -(at - 4) % 4
+        (n,) = _U32.unpack_from(data, at)
+        at += 4
+        if n:
+            at += -(at - 4) % 8
+        fields.append((at, n))
+        at += 8 * n
+    return FixedLayout(data, 4, tuple(fields), _variable(len(data), [(4, 12)] + [(a, a + 8 * n) for a, n in fields]))

@@ -628,61 +628,67 @@ class BagScan:
                                            np.frombuffer(run_i, dtype=np.int64)))
                 run_topic, run_t, run_v, run_i = None, array('q'), array('d'), array('q')
 
-        for conn, timestamp, data in reader.messages(connections=connections):
-            if timestamp < last_time:
-                raise BagError(f'{path}: timestamps go back in time on {conn.topic} '
-                               f'({timestamp} ns after {last_time} ns)')
-            last_time = timestamp
-            self.last_time = timestamp
-            index += 1
-            role = wanted[conn.topic]
-            counts[conn.topic] += 1
-            if role not in series and role not in COMMAND_ROLES:
-                continue  # mesh_states, contact: counted, not needed
-            if kept >= chunk:
-                end_run()
-                yield block
-                block = fresh()
-                series = block.series
-                commands, rejected, resets = block.commands, block.rejected, block.resets
-                kept = 0
-            kept += 1
-            if role in run_roles and len(data) >= 12 and bytes(data[:2]) == decode.LITTLE_ENDIAN:
-                if conn.topic != run_topic:
-                    end_run()
-                    run_topic = conn.topic
-                run_t.append(timestamp)
-                run_v.append(decode.float64(data))
-                run_i.append(index)
-                continue
-            sample = _sample(role, data, timestamp, joints)
-            if sample is not None:  # the common case, read straight from the bytes
-                stamp, value = sample
-                if role is Role.JOINT_STATES:
-                    if self.recorded_joints is None:
-                        self.recorded_joints = joint_names
-                if stamp < last_stamp.get(conn.topic, -(2**63)):
-                    raise _stamps_back(path, conn.topic, counts[conn.topic], stamp, last_stamp[conn.topic])
-                if role is not Role.DTE:
-                    last_stamp[conn.topic] = stamp
-                times, stamps, values = series[role]
-                times.append(timestamp)
-                stamps.append(stamp)
-                if role is Role.JOINT_STATES:
-                    values.extend(value)
-                else:
-                    values.append(value)
-                continue
+        # The output series: after a message read straight from its bytes, the next ones of its
+        # topic with its length wait in a batch, read at once where they match its layout.
+        batches: dict[Role, _Batch] = {}
+
+        def sample(role: Role, topic: str, timestamp: int, data: bytes | memoryview, count: int) -> bool:
+            """Add an output sample read straight from its bytes; False if it is not one."""
+            got = _sample(role, data, timestamp, joints)
+            if got is None:
+                return False
+            stamp, value = got
+            if role is Role.JOINT_STATES and self.recorded_joints is None:
+                self.recorded_joints = joint_names
+            if stamp < last_stamp.get(topic, -(2**63)):
+                raise _stamps_back(path, topic, count, stamp, last_stamp[topic])
+            if role is not Role.DTE:
+                last_stamp[topic] = stamp
+            times, stamps, values = series[role]
+            times.append(timestamp)
+            stamps.append(stamp)
+            if role is Role.JOINT_STATES:
+                values.extend(value)
+            else:
+                values.append(value)
+            return True
+
+        def end_batch(role: Role) -> None:
+            batch = batches.pop(role, None)
+            if batch is None or not batch.datas:
+                return
+            fixed, topic = batch.layout, batch.topic
+            rows = fixed.matrix(batch.datas)
+            times = np.frombuffer(batch.times, dtype=np.int64)
+            if rows is not None:
+                stamps = times if role is Role.DTE else fixed.stamps(rows)
+                before = last_stamp.get(topic, -(2**63))
+                if role is Role.DTE or (stamps[0] >= before and not np.any(np.diff(stamps) < 0)):
+                    into_times, into_stamps, into_values = series[role]
+                    into_times.extend(batch.times)
+                    into_stamps.frombytes(stamps.tobytes())
+                    values = fixed.times(rows) if role is Role.SIM_TIME else fixed.field(rows, 0)
+                    into_values.frombytes(values.tobytes())
+                    if role is not Role.DTE:
+                        last_stamp[topic] = int(stamps[-1])
+                    return
+            for k, (timestamp, data) in enumerate(zip(times.tolist(), batch.datas, strict=True)):
+                if not sample(role, topic, timestamp, data, batch.count + k):  # as each came (errors too)
+                    general(role, topic, timestamp, data, batch.count + k, -1)
+
+        def general(role: Role, topic: str, timestamp: int, data: bytes | memoryview, count: int,
+                    index: int) -> None:
+            """A message read by rosbags (or the few fields :func:`_fast` reads)."""
             msg = _fast(role, data) or deserialize(data, role.msgtype)
             stamp = timestamp
             if hasattr(msg, 'header'):
                 stamp = ns_of(msg.header.stamp)
-                if stamp < last_stamp.get(conn.topic, -(2**63)):
-                    raise _stamps_back(path, conn.topic, counts[conn.topic], stamp, last_stamp[conn.topic])
-                last_stamp[conn.topic] = stamp
+                if stamp < last_stamp.get(topic, -(2**63)):
+                    raise _stamps_back(path, topic, count, stamp, last_stamp[topic])
+                last_stamp[topic] = stamp
             if role in COMMAND_ROLES:
                 end_run()
-                decoded = _decode_command(role, msg, timestamp, conn.topic, index, mechanism)
+                decoded = _decode_command(role, msg, timestamp, topic, index, mechanism)
                 if isinstance(decoded, Rejected):
                     rejected.append(decoded)
                     self.rejected += 1
@@ -703,9 +709,73 @@ class BagScan:
                     resets.append(msg.header.frame_id == RESET_FRAME_ID)
                 else:
                     values.append(float(msg.data))
+
+        for conn, timestamp, data in reader.messages(connections=connections):
+            if timestamp < last_time:
+                raise BagError(f'{path}: timestamps go back in time on {conn.topic} '
+                               f'({timestamp} ns after {last_time} ns)')
+            last_time = timestamp
+            self.last_time = timestamp
+            index += 1
+            role = wanted[conn.topic]
+            counts[conn.topic] += 1
+            if role not in series and role not in COMMAND_ROLES:
+                continue  # mesh_states, contact: counted, not needed
+            if kept >= chunk:
+                end_run()
+                for batched in list(batches):
+                    end_batch(batched)
+                yield block
+                block = fresh()
+                series = block.series
+                commands, rejected, resets = block.commands, block.rejected, block.resets
+                kept = 0
+            kept += 1
+            if role in run_roles and len(data) >= 12 and bytes(data[:2]) == decode.LITTLE_ENDIAN:
+                if conn.topic != run_topic:
+                    end_run()
+                    run_topic = conn.topic
+                run_t.append(timestamp)
+                run_v.append(decode.float64(data))
+                run_i.append(index)
+                continue
+            batch = batches.get(role)
+            if batch is not None:
+                if len(data) == batch.size:
+                    batch.times.append(timestamp)
+                    batch.datas.append(data)
+                    continue
+                end_batch(role)
+            if sample(role, conn.topic, timestamp, data, counts[conn.topic]):
+                fixed = _LAYOUTS[role](data) if role in _LAYOUTS else None
+                if fixed is not None:
+                    batches[role] = _Batch(conn.topic, fixed, counts[conn.topic] + 1)
+                continue
+            general(role, conn.topic, timestamp, data, counts[conn.topic], index)
         end_run()
+        for batched in list(batches):
+            end_batch(batched)
         if kept:
             yield block
+
+
+_LAYOUTS = {Role.JOINT_STATES: decode.joint_state_layout, Role.DTE: decode.float64_layout,
+            Role.SIM_TIME: decode.time_reference_layout}
+"""The series read in batches: a node's outputs, laid out alike message after message."""
+
+
+class _Batch:
+    """Messages of one topic waiting to be read at once in the layout of the one before them."""
+
+    __slots__ = ('count', 'datas', 'layout', 'size', 'times', 'topic')
+
+    def __init__(self, topic: str, layout: decode.FixedLayout, count: int) -> None:
+        self.topic = topic
+        self.layout = layout
+        self.size = len(layout.template)
+        self.count = count  # the topic's message number of the first (1-based, as counts)
+        self.times = array('q')
+        self.datas: list[bytes | memoryview] = []
 
 
 def peek_bag(path: str | Path, topics: BagTopics, roles: Iterable[Role], *, require: Iterable[Role] = (),
