@@ -1,8 +1,9 @@
 """A recorder for users without rosbag2: rclpy subscriptions written by rosbags.
 
-Each topic is subscribed with ``raw=True``, so the callback receives the CDR
-bytes as they came over the wire and they are written unchanged (rclpy's
-``serialize_message`` is never used). Messages are stamped with their receive
+Each topic is subscribed with ``raw=True``, so the recorder takes the CDR bytes as
+they came over the wire and writes them unchanged (rclpy's ``serialize_message`` is
+never used). No executor serves it: :meth:`BagRecorder.take` waits once for all the
+topics and drains each, writing a round's messages in the order they were received. Messages are stamped with their receive
 time (``received_timestamp`` of the middleware, system clock), as
 ``ros2 bag record`` does. The bag is written beside its target and renamed
 into place when recording stops (Ctrl-C, SIGTERM or ``--duration``), so a bag
@@ -26,7 +27,8 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -84,18 +86,22 @@ class RecordResult:
     counts: dict[str, int]
 
 
+def _received(info: object) -> int:
+    """The middleware's receive time of a message [ns] (its info), else now."""
+    stamp = info.get('received_timestamp') if isinstance(info, dict) else None
+    return int(stamp) if stamp else time.time_ns()
+
+
 class _Sink:
-    """Writes the raw bytes of one topic with their receive time."""
+    """Writes the raw bytes of one topic with their receive time (the callback of its
+    subscription, for an executor that serves the recorder)."""
 
     def __init__(self, recorder: BagRecorder, connection: Connection) -> None:
         self.recorder = recorder
         self.connection = connection
 
     def __call__(self, data: bytes, info: dict[str, Any]) -> None:
-        stamp = info.get('received_timestamp') if isinstance(info, dict) else None
-        if not stamp:
-            stamp = time.time_ns()
-        self.recorder.write(self.connection, int(stamp), data)
+        self.recorder.write(self.connection, _received(info), data)
 
 
 class BagRecorder(Node):
@@ -110,10 +116,14 @@ class BagRecorder(Node):
 
     def __init__(self, bag: BagWriter, topics: BagTopics, roles: Iterable[Role] = tuple(Role),
                  **kwargs: Any) -> None:
+        # No executor serves it (take() reads the topics): no parameter services to leave unanswered.
+        kwargs.setdefault('start_parameter_services', False)
         super().__init__('antibacklash_bag_recorder', **kwargs)
         self._bag = bag
         self.log: Callable[[str], None] | None = None
         self.counts: dict[str, int] = {}
+        self._wait_set = None
+        self._taken: list[tuple[int, Connection, bytes]] = []  # taken from the topics, not yet written
         for role, name in topics.items(roles):
             conn = bag.add_topic(name, role.msgtype)
             self.counts[name] = 0
@@ -123,9 +133,54 @@ class BagRecorder(Node):
     def write(self, connection: Connection, timestamp: int, data: bytes) -> None:
         """Write one message (called by the subscriptions); note the first of each topic."""
         self._bag.write(connection, timestamp, data)
+        self._count(connection)
+
+    def _count(self, connection: Connection) -> None:
         self.counts[connection.topic] += 1
         if self.counts[connection.topic] == 1 and self.log is not None:
             self.log(f'receiving {connection.topic}')
+
+    def take(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] for messages, then write every message waiting on every
+        topic, in the order they were received.
+
+        The recorder's own loop instead of an executor's: one wait for all the topics, then each
+        drained. An executor rebuilds its wait set for every callback (about 230 µs of CPU a
+        message here, a whole core at the twin's 4800 messages/s); rclpy's EventsExecutor does
+        not, but gives no message info to a callback, so no receive time (Jazzy's rclpy 7).
+        """
+        subscriptions = list(self.subscriptions)
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, self.context.handle)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for sub in subscriptions:
+            wait_set.add_subscription(sub.handle)
+        wait_set.wait(round(timeout * 1e9))
+        ready = wait_set.get_ready_entities('subscription')
+        taken = self._taken
+        for sub in subscriptions:
+            if sub.handle.pointer not in ready:
+                continue
+            connection = sub.callback.connection
+            with sub.handle:
+                while True:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if got is None:
+                        break
+                    taken.append((_received(got[1]), connection, got[0]))
+        self.write_taken()
+
+    def write_taken(self) -> None:
+        """Write what :meth:`take` took and has not written (a Ctrl-C may stop it in between:
+        the recording's end writes the rest)."""
+        entries, self._taken = self._taken, []
+        if not entries:
+            return
+        entries.sort(key=lambda entry: entry[0])
+        self._bag.write_many([(connection, stamp, data) for stamp, connection, data in entries])
+        for _, connection, _ in entries:
+            self._count(connection)
 
 
 def record(
@@ -176,8 +231,6 @@ def record(
         with BagWriter(out, storage) as bag:
             node = BagRecorder(bag, topics, roles, context=context)
             node.log = log
-            executor = SingleThreadedExecutor(context=context)
-            executor.add_node(node)
             if log is not None:
                 log(f'recording {", ".join(node.counts)} to {bag.path} (Ctrl-C stops)')
             deadline = None if duration is None else started + duration
@@ -187,16 +240,15 @@ def record(
                         break
                     if until is not None and until():
                         break
-                    executor.spin_once(timeout_sec=0.05)
+                    node.take(0.05)
             except (KeyboardInterrupt, ExternalShutdownException):
                 pass
             finally:
                 # From here on the bag is finished whatever signals come (a second Ctrl-C).
                 signal.signal(signal.SIGINT, finishing)
                 signal.signal(signal.SIGTERM, finishing)
-                executor.remove_node(node)
+                node.write_taken()
                 node.destroy_node()
-                executor.shutdown()
             counts = dict(node.counts)
             messages = bag.message_count
     finally:
