@@ -116,3 +116,64 @@ def test_second_ctrl_c_while_finishing_keeps_the_bag(tmp_path, monkeypatch):
     assert read_bag(result.path, BagTopics(), (Role.DTE,)).topics_found == {'/dte': 'std_msgs/msg/Float64'}
     assert any('what was recorded is kept' in note for note in notes)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_messages_taken_when_ctrl_c_comes_are_written(tmp_path, monkeypatch):
+    """The recorder takes a round of messages from DDS and then writes them; a Ctrl-C in between
+    (here raised as the first round of five messages or more is about to be written) stops the recording,
+    and the messages already taken are in the bag, each once, at their receive times (strictly
+    increasing, with the values in the order published)."""
+    import threading
+    import time
+
+    import numpy as np
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    from antibacklash_ros.bag.record import BagRecorder, record
+
+    real = BagRecorder.write_taken
+    interrupted = []
+
+    def write_taken(self):
+        if len(self._taken) >= 5 and not interrupted:
+            interrupted.append(len(self._taken))
+            raise KeyboardInterrupt
+        real(self)
+
+    real_take = BagRecorder.take
+
+    def take(self, timeout):
+        if sum(self.counts.values()):  # messages flow: let a few queue up for the next round
+            time.sleep(0.05)
+        real_take(self, timeout)
+
+    monkeypatch.setattr(BagRecorder, 'write_taken', write_taken)
+    monkeypatch.setattr(BagRecorder, 'take', take)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bag_record_probe', context=context)
+    pub = node.create_publisher(Float64, '/dte', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    stop = threading.Event()
+
+    def publish() -> None:
+        k = 0
+        while not stop.is_set():
+            pub.publish(Float64(data=float(k)))
+            k += 1
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=publish)
+    thread.start()
+    try:
+        result = record(tmp_path / 'bag', BagTopics(), duration=30.0, roles=(Role.DTE,))
+    finally:
+        stop.set()
+        thread.join()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert interrupted and result.duration < 30.0  # stopped by the interrupt
+    bag = read_bag(result.path, BagTopics(), (Role.DTE,))
+    assert len(bag.dte) == result.counts['/dte'] >= interrupted[0] >= 5
+    assert np.all(np.diff(bag.dte.times) > 0) and np.all(np.diff(bag.dte.values) == 1.0)
