@@ -60,33 +60,43 @@ def time_reference(data: bytes | memoryview) -> tuple[int, int] | None:
         return None
 
 
+def _joint_state_parts(data: bytes) -> tuple[int, str, list[str], list[tuple[int, int]]] | None:
+    """``(stamp [ns], frame_id, names, [(offset, count)] of position, velocity, effort)``, or None."""
+    if data[:2] != _LE:
+        return None
+    stamp, frame, at = _header(data)
+    at += -(at - 4) % 4
+    (count,) = _U32.unpack_from(data, at)
+    at += 4
+    names = []
+    for _ in range(count):
+        name, at = _string(data, at)
+        names.append(name)
+    arrays = []
+    for _ in range(3):
+        at += -(at - 4) % 4
+        (n,) = _U32.unpack_from(data, at)
+        at += 4
+        if n:
+            at += -(at - 4) % 8
+        if at + 8 * n > len(data):
+            return None
+        arrays.append((at, n))
+        at += 8 * n
+    return stamp, frame, names, arrays
+
+
 def joint_state(data: bytes | memoryview) -> tuple[int, str, list[str], np.ndarray, np.ndarray,
                                                    np.ndarray] | None:
     """``(stamp [ns], frame_id, names, position, velocity, effort)`` of a JointState, or None."""
     try:
         data = bytes(data)
-        if data[:2] != _LE:
+        parts = _joint_state_parts(data)
+        if parts is None:
             return None
-        stamp, frame, at = _header(data)
-        at += -(at - 4) % 4
-        (count,) = _U32.unpack_from(data, at)
-        at += 4
-        names = []
-        for _ in range(count):
-            name, at = _string(data, at)
-            names.append(name)
-        arrays = []
-        for _ in range(3):
-            at += -(at - 4) % 4
-            (n,) = _U32.unpack_from(data, at)
-            at += 4
-            if n:
-                at += -(at - 4) % 8
-            if at + 8 * n > len(data):
-                return None
-            arrays.append(np.frombuffer(data, dtype='<f8', count=n, offset=at))
-            at += 8 * n
-        return stamp, frame, names, arrays[0], arrays[1], arrays[2]
+        stamp, frame, names, arrays = parts
+        position, velocity, effort = (np.frombuffer(data, dtype='<f8', count=n, offset=at) for at, n in arrays)
+        return stamp, frame, names, position, velocity, effort
     except (ValueError, struct.error, UnicodeDecodeError):
         return None
 
@@ -179,19 +189,5 @@ def joint_state_layout(data: bytes | memoryview) -> FixedLayout | None:
     data = bytes(data)
     if joint_state(data) is None:
         return None
-    _, _, at = _header(data)
-    at += -(at - 4) % 4
-    (count,) = _U32.unpack_from(data, at)
-    at += 4
-    for _ in range(count):
-        _, at = _string(data, at)
-    fields = []
-    for _ in range(3):
-        at += -(at - 4) % 4
-        (n,) = _U32.unpack_from(data, at)
-        at += 4
-        if n:
-            at += -(at - 4) % 8
-        fields.append((at, n))
-        at += 8 * n
+    _, _, _, fields = _joint_state_parts(data)
     return FixedLayout(data, 4, tuple(fields), _variable(len(data), [(4, 12)] + [(a, a + 8 * n) for a, n in fields]))
