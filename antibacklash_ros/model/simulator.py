@@ -179,6 +179,15 @@ class _TableBuilder:
 _BUILDER = _TableBuilder()
 
 
+def _grown(tables: np.ndarray, count: int) -> np.ndarray:
+    """``tables`` (its first ``count`` slots used) with twice the slots: the new ones are zero pages
+    the system has not committed yet (``np.zeros``), so a slot costs memory only once it is filled
+    (6 MB a contact state for the paper's mechanism)."""
+    out = np.zeros((2 * max(1, count), *tables.shape[1:]))
+    out[:count] = tables[:count]
+    return out
+
+
 class TableSet:
     """The step tables of one mechanism, step and table layout, per visited contact state.
 
@@ -240,10 +249,7 @@ class TableSet:
             pending = None  # still queued: building it here is sooner than waiting for the queue
         full, fine, gen = pending.result() if pending is not None else self._build(code)
         if self.count == self._full.shape[0]:
-            grow = max(1, self.count)
-            self._full = np.concatenate([self._full, np.zeros((grow, *self._full.shape[1:]))])
-            self._fine = np.concatenate([self._fine, np.zeros((grow, *self._fine.shape[1:]))])
-            self._gen = np.concatenate([self._gen, np.zeros((grow, *self._gen.shape[1:]))])
+            self._full, self._fine, self._gen = (_grown(a, self.count) for a in (self._full, self._fine, self._gen))
         self._full[self.count] = full
         self._fine[self.count] = fine
         self._gen[self.count] = gen
