@@ -124,8 +124,7 @@ def _write(out: str | Path, storage: Storage, topics: BagTopics, config: Config,
         ordered = [conns[role] for role in _WRITE_ORDER]
 
         def write(times: np.ndarray, messages: dict[Role, np.ndarray]) -> None:
-            rows = [messages[role] for role in _WRITE_ORDER]
-            bag.write_columns(ordered, times.tolist(), [r.tobytes() for r in rows], [r.shape[1] for r in rows])
+            bag.write_columns(ordered, times, [messages[role] for role in _WRITE_ORDER])
 
         buffer = SnapshotBuffer(OutputBatch(mechanism.joint_names, mechanism.mesh_names), write,
                                 config.integrator.time_step_ns)

@@ -21,6 +21,7 @@ import sqlite3
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -155,63 +156,72 @@ class BagWriter:
     def write_many(self, entries: list[tuple[Connection, int, bytes]]) -> None:
         """Write many serialized messages ``(connection, bag time [ns], data)`` in order.
 
-        sqlite3 takes them in one ``executemany`` (the per-message cost of a Python call and
-        a statement dominates a replay otherwise); other storages one by one.
+        sqlite3 takes them in INSERTs of many rows each (:func:`_insert_rows`: the per-message
+        cost of a Python call and a statement dominates a replay otherwise); other storages
+        one by one.
 
         Raises:
             BagError: As :meth:`write`.
         """
-        writer = self._writer
-        assert writer is not None
-        storage = getattr(writer, 'storage', None)
-        cursor = getattr(storage, 'cursor', None)
-        plain = getattr(getattr(writer, 'compression_mode', None), 'name', '') == 'NONE'
-        if self.storage is not Storage.SQLITE3 or cursor is None or not plain or not entries:
+        if not entries:
+            return
+        if self.storage is not Storage.SQLITE3 or not self._plain_sqlite():
             for connection, timestamp, data in entries:
                 self.write(connection, timestamp, data)
             return
-        try:
-            cursor.executemany('INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)',
-                               [(c.id, int(t), d) for c, t, d in entries])
-        except (OSError, sqlite3.Error) as err:
-            self.abort()
-            raise BagError(f'{self.path}: cannot write bag ({_reason(err)})') from None
+        flat: list[object] = [None] * (3 * len(entries))
+        flat[0::3] = [c.id for c, _, _ in entries]
+        times = [int(t) for _, t, _ in entries]
+        flat[1::3] = times
+        flat[2::3] = [d for _, _, d in entries]
+        self._insert(flat, times)
+        counts = self._writer.counts
         for connection, _, _ in entries:
-            writer.counts[connection.id] += 1
-        times = [t for _, t, _ in entries]
-        writer.min_timestamp = min(min(times), writer.min_timestamp)
-        writer.max_timestamp = max(max(times), writer.max_timestamp)
-        self.message_count += len(entries)
+            counts[connection.id] += 1
 
-    def write_columns(self, connections: list[Connection], times: list[int], rows: list[bytes],
-                      sizes: list[int]) -> None:
-        """Write one message per connection at each bag time: ``rows[j]`` holds the messages of
-        ``connections[j]`` back to back, ``sizes[j]`` bytes each (fixed-length layouts).
+    def write_columns(self, connections: list[Connection], times: np.ndarray, rows: list[np.ndarray]) -> None:
+        """Write one message per connection at each bag time, in connection order within a time.
+
+        ``times``: (k,) bag times [ns]; ``rows[j]``: (k, size_j) uint8, the serialized messages
+        of ``connections[j]`` (fixed-length layouts), one per time.
 
         Raises:
             BagError: As :meth:`write`.
         """
         n = len(times)
-        if self.storage is not Storage.SQLITE3 or not self._plain_sqlite():
-            self.write_many([(c, t, data[i * size:(i + 1) * size]) for i, t in enumerate(times)
-                             for c, data, size in zip(connections, rows, sizes, strict=True)])
+        if n == 0:
             return
+        # a (k, size) byte array as k bytes objects, trailing zero bytes kept (void, not 'S')
+        blobs = [np.ascontiguousarray(r, dtype=np.uint8).view(f'V{r.shape[1]}').ravel().tolist() for r in rows]
+        stamps = np.asarray(times, dtype=np.int64).tolist()
+        if self.storage is not Storage.SQLITE3 or not self._plain_sqlite():
+            for i, t in enumerate(stamps):
+                for c, messages in zip(connections, blobs, strict=True):
+                    self.write(c, t, messages[i])
+            return
+        width = len(connections)
+        flat: list[object] = [None] * (3 * n * width)
+        flat[0::3] = [c.id for c in connections] * n
+        flat[1::3] = np.repeat(np.asarray(times, dtype=np.int64), width).tolist()
+        for j, messages in enumerate(blobs):
+            flat[2 + 3 * j::3 * width] = messages
+        self._insert(flat, stamps)
+        counts = self._writer.counts
+        for c in connections:
+            counts[c.id] += n
+
+    def _insert(self, flat: list[object], times: list[int]) -> None:
+        """INSERT the messages whose (topic id, bag time, data) follow each other in ``flat``;
+        ``times`` their bag times, for the bag's time range."""
         writer = self._writer
-        ids = [c.id for c in connections]
-        params = [(cid, t, data[i * size:(i + 1) * size]) for i, t in enumerate(times)
-                  for cid, data, size in zip(ids, rows, sizes, strict=True)]
         try:
-            writer.storage.cursor.executemany(
-                'INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)', params)
+            _insert_rows(writer.storage.cursor, flat)
         except (OSError, sqlite3.Error) as err:
             self.abort()
             raise BagError(f'{self.path}: cannot write bag ({_reason(err)})') from None
-        for cid in ids:
-            writer.counts[cid] += n
-        if n:
-            writer.min_timestamp = min(min(times), writer.min_timestamp)
-            writer.max_timestamp = max(max(times), writer.max_timestamp)
-        self.message_count += n * len(ids)
+        writer.min_timestamp = min(min(times), writer.min_timestamp)
+        writer.max_timestamp = max(max(times), writer.max_timestamp)
+        self.message_count += len(flat) // 3
 
     def _plain_sqlite(self) -> bool:
         writer = self._writer
@@ -364,3 +374,25 @@ def add_mcap_chunk_crcs(path: str | Path) -> int:
                 break
             f.seek(start + length)
     return done
+
+
+ROWS_PER_INSERT = 300
+"""Messages in one INSERT statement (3 parameters each: under the 999 variables that sqlite
+builds before 3.32 allow). One statement of many rows costs a third of ``executemany``'s
+statement per row (``benchmarks/bench_replay.py``)."""
+
+_INSERT = 'INSERT INTO messages (topic_id, timestamp, data) VALUES '
+
+
+def _insert_rows(cursor: sqlite3.Cursor, flat: list[object]) -> None:
+    """INSERT into a rosbag2 sqlite3 ``messages`` table the rows whose (topic_id, timestamp,
+    data) follow each other in ``flat``, in order, :data:`ROWS_PER_INSERT` per statement."""
+    rows = len(flat) // 3
+    whole = rows - rows % ROWS_PER_INSERT
+    if whole:
+        query = _INSERT + ','.join(['(?,?,?)'] * ROWS_PER_INSERT)
+        width = 3 * ROWS_PER_INSERT
+        for a in range(0, 3 * whole, width):
+            cursor.execute(query, flat[a:a + width])
+    if rows > whole:
+        cursor.execute(_INSERT + ','.join(['(?,?,?)'] * (rows - whole)), flat[3 * whole:])
