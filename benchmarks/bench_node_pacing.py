@@ -10,6 +10,10 @@ applied_commands, sim_time, /diagnostics) or only to joint_states and
 * message rate and arrival jitter of ``sim_time`` (std and worst interval) seen here;
 * the node's own tick jitter, overruns and dropped simulated time (/diagnostics);
 * CPU used by the node process, all its threads (fraction of one core);
+* the probe subscribes on rclpy's EventsExecutor (``--probe-executor events``, the default), as
+  the node serves: with the SingleThreadedExecutor (``single``) the probe's own wait-set rebuild
+  per message (about 0.5 ms) leaves it short of the node's messages on this 2-core machine, and
+  the rate it reports is its own;
 * for ``real_time_factor 0``: the same configuration's integrator alone in this process,
   advanced in chunks of one period (1 ms), just before and just after the node ran (mean),
   and the node's share of that speed, also per CPU second (a fair comparison when other
@@ -82,10 +86,11 @@ def integrator_speed(extra: tuple[str, ...], period: float, seconds: float = 3.0
 
 
 def run_case(label: str, extra: tuple[str, ...], rate: float, duration: float, warmup: float,
-             subscribe: str) -> dict:
+             subscribe: str, probe_executor: str = 'events') -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState, TimeReference
     from std_msgs.msg import Float64, Int8MultiArray
 
@@ -103,7 +108,7 @@ def run_case(label: str, extra: tuple[str, ...], rate: float, duration: float, w
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node(f'bench_probe_{os.getpid()}', context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = (EventsExecutor if probe_executor == 'events' else SingleThreadedExecutor)(context=context)
     executor.add_node(node)
     arrivals: list[tuple[float, int]] = []
     diagnostics: list[dict[str, str]] = []
@@ -204,6 +209,8 @@ def main() -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='node.publish_rate [Hz]')
     parser.add_argument('--subscribe', choices=('all', 'joint_states'), default='all',
                         help='outputs subscribed to while measuring (default all)')
+    parser.add_argument('--probe-executor', choices=('events', 'single'), default='events',
+                        help="the probe's rclpy executor: EventsExecutor (default) or SingleThreadedExecutor")
     parser.add_argument('--case', action='append', choices=list(CASES) + list(REGIME_CASES),
                         help='cases to run (all of the defaults)')
     parser.add_argument('--regimes', action='store_true',
@@ -214,10 +221,12 @@ def main() -> int:
     os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 101)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     chosen = args.case or (REGIME_CASES if args.regimes else CASES)
-    rows = [run_case(c, cases[c], args.rate, args.duration, args.warmup, args.subscribe) for c in chosen]
+    rows = [run_case(c, cases[c], args.rate, args.duration, args.warmup, args.subscribe, args.probe_executor)
+            for c in chosen]
     load = os.getloadavg()[0]
     print(f'\nnode pacing at {args.rate:g} Hz publishing, {args.duration:g} s windows, subscribed to '
-          f'{args.subscribe} outputs, {os.cpu_count()} CPUs, load average {load:.2f} at the end')
+          f'{args.subscribe} outputs ({args.probe_executor} executor), {os.cpu_count()} CPUs, load average '
+          f'{load:.2f} at the end')
     keys = [k for k in rows[0] if k != 'log']
     widths = {k: max(len(k), *(len(r[k]) for r in rows)) for k in keys}
     print('  '.join(k.ljust(widths[k]) for k in keys))
