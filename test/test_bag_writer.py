@@ -78,3 +78,34 @@ def test_many_messages_are_written_in_their_order(tmp_path, storage):
     assert counts == {c.topic: sum(1 for e in entries if e[0] is c) for c in conns}
     times = [t for _, t, _ in entries]
     assert span == (min(times), max(times) + 1)
+
+
+def test_a_round_of_many_messages_goes_to_sqlite3_in_one_call(tmp_path):
+    """The recorder's rounds go in one ``executemany`` call: Python raises a Ctrl-C only between
+    calls, so a round is in the bag whole or not at all (two statements would let a signal leave
+    half a round written after the recorder had dropped it from what it still has to write)."""
+    calls = []
+
+    class Counting:
+        def __init__(self, cursor):
+            self._cursor = cursor
+
+        def execute(self, *args):
+            if args and 'INSERT INTO messages' in args[0]:
+                calls.append('execute')
+            return self._cursor.execute(*args)
+
+        def executemany(self, *args):
+            calls.append('executemany')
+            return self._cursor.executemany(*args)
+
+        def __getattr__(self, name):
+            return getattr(self._cursor, name)
+
+    with BagWriter(tmp_path / 'out', Storage.SQLITE3) as bag:
+        conn = bag.add_topic('/dte', MsgType.FLOAT64)
+        bag._writer.storage.cursor = Counting(bag._writer.storage.cursor)  # noqa: SLF001 - the storage's calls
+        bag.write_many([(conn, 1000 + k, bytes([k % 256]) * 16) for k in range(3 * ROWS_PER_INSERT + 1)])
+        assert calls == ['executemany']
+    got, counts, _ = _read(tmp_path / 'out')
+    assert [t for _, t, _ in got] == [1000 + k for k in range(3 * ROWS_PER_INSERT + 1)]

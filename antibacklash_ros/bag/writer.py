@@ -156,9 +156,9 @@ class BagWriter:
     def write_many(self, entries: list[tuple[Connection, int, bytes]]) -> None:
         """Write many serialized messages ``(connection, bag time [ns], data)`` in order.
 
-        sqlite3 takes them in INSERTs of many rows each (:func:`_insert_rows`: the per-message
-        cost of a Python call and a statement dominates a replay otherwise); other storages
-        one by one.
+        sqlite3 takes them in one ``executemany``: one call, which a signal cannot cut in two
+        (the recorder's rounds: a Ctrl-C raised between two statements would leave a round half
+        written); other storages one by one.
 
         Raises:
             BagError: As :meth:`write`.
@@ -169,21 +169,29 @@ class BagWriter:
             for connection, timestamp, data in entries:
                 self.write(connection, timestamp, data)
             return
-        flat: list[object] = [None] * (3 * len(entries))
-        flat[0::3] = [c.id for c, _, _ in entries]
-        times = [int(t) for _, t, _ in entries]
-        flat[1::3] = times
-        flat[2::3] = [d for _, _, d in entries]
-        self._insert(flat, times)
-        counts = self._writer.counts
+        writer = self._writer
+        try:
+            writer.storage.cursor.executemany('INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)',
+                                              [(c.id, int(t), d) for c, t, d in entries])
+        except (OSError, sqlite3.Error) as err:
+            self.abort()
+            raise BagError(f'{self.path}: cannot write bag ({_reason(err)})') from None
+        counts = writer.counts
         for connection, _, _ in entries:
             counts[connection.id] += 1
+        times = [t for _, t, _ in entries]
+        writer.min_timestamp = min(min(times), writer.min_timestamp)
+        writer.max_timestamp = max(max(times), writer.max_timestamp)
+        self.message_count += len(entries)
 
     def write_columns(self, connections: list[Connection], times: np.ndarray, rows: list[np.ndarray]) -> None:
         """Write one message per connection at each bag time, in connection order within a time.
 
         ``times``: (k,) bag times [ns]; ``rows[j]``: (k, size_j) uint8, the serialized messages
         of ``connections[j]`` (fixed-length layouts), one per time.
+
+        sqlite3 takes them in INSERTs of :data:`ROWS_PER_INSERT` rows (a replay's outputs: an
+        interrupted replay drops its bag whole).
 
         Raises:
             BagError: As :meth:`write`.
