@@ -24,8 +24,9 @@ def _rows_in_insertion_order(path):
     """(topic, bag time, data) of a sqlite3 bag's messages in the order they were inserted."""
     (db,) = path.glob('*.db3')
     with sqlite3.connect(db) as conn:
-        return [(topic, t, bytes(d)) for topic, t, d in conn.execute(
-            'SELECT topics.name, timestamp, data FROM messages JOIN topics ON topics.id = topic_id ORDER BY messages.id')]
+        query = ('SELECT topics.name, timestamp, data FROM messages JOIN topics ON topics.id = topic_id '
+                 'ORDER BY messages.id')
+        return [(topic, t, bytes(d)) for topic, t, d in conn.execute(query)]
 
 
 @pytest.mark.parametrize('storage', [Storage.SQLITE3, Storage.MCAP])
