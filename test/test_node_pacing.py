@@ -16,7 +16,7 @@ from antibacklash_ros.node.commands import (
     check_torque,
     parse_joint_command,
 )
-from antibacklash_ros.node.pacing import BUDGET_FRACTION, Pacer
+from antibacklash_ros.node.pacing import BUDGET_FRACTION, MAX_CHUNK_PERIODS, Pacer
 from antibacklash_ros.node.parameters import coerce, descriptor
 
 LIMITS = CommandLimits(max_torque=1000.0, max_preload=1e-4, max_rack_force=1e5)
@@ -78,18 +78,40 @@ def test_a_restart_owes_nothing_for_the_pause():
     assert pacer.total_overruns == 0
 
 
-def test_as_fast_as_possible_fills_the_tick_budget_in_period_chunks():
+def test_as_fast_as_possible_fills_the_tick_budget_in_chunks_sized_by_their_speed():
+    """A first chunk of one period, then what the rest of the budget holds at the speed the last
+    chunk showed: here 1 ms of simulated time costs 0.25 ms of wall time, so after the first
+    chunk the remaining 0.75 ms of the period's budget hold 3 ms, and the tick ends there."""
     clock, pacer = make(real_time_factor=0.0, period=1e-3, backlog=0.05)
 
-    def advance(duration):  # each chunk of simulated time costs 0.25 ms of wall time
-        clock.now += 0.25e-3
+    def advance(duration):  # each ms of simulated time costs 0.25 ms of wall time
+        clock.now += 0.25 * duration
         chunks.append(duration)
 
     chunks = []
     pacer.tick(advance)
-    # chunks until BUDGET_FRACTION (0.9) of the period is spent: the 4th ends at 1.0 of it
-    assert chunks == [1e-3] * math.ceil(BUDGET_FRACTION / 0.25)
+    assert BUDGET_FRACTION == 1.0
+    assert chunks == pytest.approx([1e-3, 3e-3])
+    assert clock.now - 0.0 == pytest.approx(1e-3)  # the tick spent its budget, no more
     assert pacer.total_overruns == 0
+
+
+def test_as_fast_as_possible_chunks_stay_between_one_and_the_most_periods():
+    """A chunk never exceeds MAX_CHUNK_PERIODS periods however cheap the last one was, and never
+    falls below one period however slow: three calls of 1 us (the next would hold a second of
+    simulated time: capped), then calls of 0.9 ms (the rest of the budget holds 0.86 ms: one
+    period), and the budget is spent."""
+    assert MAX_CHUNK_PERIODS == 8
+    clock, pacer = make(real_time_factor=0.0, period=1e-3, backlog=0.05)
+    costs = iter([1e-6] * 3 + [0.9e-3] * 50)  # wall time of each call: cheap, then slow
+
+    def advance(duration):
+        clock.now += next(costs)
+        chunks.append(duration)
+
+    chunks = []
+    pacer.tick(advance)
+    assert chunks == pytest.approx([1e-3, 8e-3, 8e-3, 8e-3, 1e-3])
 
 
 def test_as_fast_as_possible_stops_at_the_backlog():

@@ -6,9 +6,12 @@ since the previous tick times r, so simulated time follows the wall clock
 whatever the timer's jitter. When a tick falls so far behind that it would
 have to catch up more than ``max_backlog`` of simulated time, it integrates
 ``max_backlog``, drops the rest and counts an overrun: the backlog never grows
-without bound. With r = 0 a tick integrates chunks of one period of
-simulated time until its share of the period's wall time is spent (as fast as
-possible while staying responsive to commands and services).
+without bound. With r = 0 a tick integrates chunks of simulated time until its
+share of the period's wall time is spent (as fast as possible while staying
+responsive to commands and services): one period first, then each chunk what the
+rest of the budget holds at the speed of the one before, from one period to
+:data:`MAX_CHUNK_PERIODS` (a call's own cost in Python is then spread over more
+steps; the results do not depend on the chunks, bit for bit).
 
 No ROS import here: this is unit-tested with a fake clock.
 """
@@ -27,6 +30,12 @@ BUDGET_FRACTION = 1.0
 """Share of the period a tick spends integrating when the real-time factor is 0: a whole
 period, then it publishes and the next tick follows at once (outputs come a little below the
 publish rate; commands and services get their turn between two ticks)."""
+
+MAX_CHUNK_PERIODS = 8
+"""Most periods of simulated time one call integrates when the real-time factor is 0. The
+integrator's own speed grows with the chunk (a call costs about 20 us in Python besides its
+steps: 1 ms chunks give RTF 31, 4 ms 57, 8 ms 78 for the default case, one-off script); the cap
+bounds how far a chunk that meets a slow stretch (tooth separations) can run past the budget."""
 
 
 @dataclass(frozen=True)
@@ -157,12 +166,20 @@ class Pacer:
         else:
             done = 0.0
             deadline = now + BUDGET_FRACTION * self.period
+            longest = MAX_CHUNK_PERIODS * self.period
+            size = self.period
+            before = now
             while True:
-                chunk = min(self.period, self.max_backlog - done)
+                chunk = min(size, self.max_backlog - done)
                 advance(chunk)
                 done += chunk
-                if done >= self.max_backlog or self._clock() >= deadline:
+                after = self._clock()
+                if done >= self.max_backlog or after >= deadline:
                     break
+                spent = after - before
+                before = after
+                # the next chunk: what the rest of the budget holds at this chunk's speed
+                size = longest if spent <= 0.0 else min(longest, max(self.period, chunk * (deadline - after) / spent))
         self._sim += done
         self._busy += self._clock() - now
         return done
