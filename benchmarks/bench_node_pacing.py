@@ -17,7 +17,9 @@ applied_commands, sim_time, /diagnostics) or only to joint_states and
 * for ``real_time_factor 0``: the same configuration's integrator alone in this process,
   advanced in chunks of one period (1 ms), just before and just after the node ran (mean),
   and the node's share of that speed, also per CPU second (a fair comparison when other
-  processes share the machine: each side's speed divided by the CPU it had).
+  processes share the machine: each side's speed divided by the CPU it had); and the
+  integrator alone in chunks of ``MAX_CHUNK_PERIODS`` periods, the largest the node's pacer
+  takes (``node/pacing.py``).
 
 Run: ``. ./env.sh && .venv/bin/python benchmarks/bench_node_pacing.py [--duration 10] [--regimes]``
 """
@@ -189,6 +191,7 @@ def run_case(label: str, extra: tuple[str, ...], rate: float, duration: float, w
         'integrator alone': '-',
         'share': '-',
         'share per CPU': '-',
+        'alone, node chunks': '-',
         'exit': str(status),
         'log': log.name,
     }
@@ -199,6 +202,10 @@ def run_case(label: str, extra: tuple[str, ...], rate: float, duration: float, w
         row['integrator alone'] = f'{alone:.1f}'
         row['share'] = f'{rtf / alone:.2f}'
         row['share per CPU'] = f'{(rtf / node_cpu) / (alone / alone_cpu):.2f}'
+        # the same integrator in the largest chunks the node's pacer takes at real-time factor 0
+        from antibacklash_ros.node.pacing import MAX_CHUNK_PERIODS
+
+        row['alone, node chunks'] = f'{integrator_speed(extra, MAX_CHUNK_PERIODS / rate)[0]:.1f}'
     return row
 
 
@@ -235,7 +242,8 @@ def main() -> int:
     print('rtf, rate, jitter, worst: sim_time seen by a subscriber; node *: the node\'s /diagnostics over '
           'the window; CPU: node process, fraction of one core; integrator alone: its real-time factor '
           'in chunks of one period in this process; share: rtf / integrator alone; share per CPU: the same '
-          'per CPU second each had (node process / this process), which a shared machine does not bias')
+          'per CPU second each had (node process / this process), which a shared machine does not bias; '
+          'alone, node chunks: the integrator alone in chunks of MAX_CHUNK_PERIODS periods')
     return 0
 
 
