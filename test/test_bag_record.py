@@ -177,3 +177,72 @@ def test_messages_taken_when_ctrl_c_comes_are_written(tmp_path, monkeypatch):
     bag = read_bag(result.path, BagTopics(), (Role.DTE,))
     assert len(bag.dte) == result.counts['/dte'] >= interrupted[0] >= 5
     assert np.all(np.diff(bag.dte.times) > 0) and np.all(np.diff(bag.dte.values) == 1.0)
+
+
+def test_ctrl_c_while_a_round_is_written_loses_and_repeats_nothing(tmp_path, monkeypatch):
+    """A real SIGINT that arrives while the recorder writes a round of messages (here sent from
+    inside the write, before the rows go in) stops the recording; the round is in the bag whole,
+    each message once: the values published 0, 1, 2, ... are recorded without a gap, and the
+    bag's metadata counts what its messages table holds."""
+    import os
+    import signal
+    import sqlite3
+    import threading
+    import time
+
+    import numpy as np
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    from antibacklash_ros.bag.record import BagRecorder, record
+    from antibacklash_ros.bag.writer import BagWriter
+
+    real_write_many = BagWriter.write_many
+    signalled = []
+
+    def write_many(self, entries):
+        if len(entries) >= 5 and not signalled:
+            signalled.append(len(entries))
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the signal is handled here, in the middle of the round's write
+        real_write_many(self, entries)
+
+    real_take = BagRecorder.take
+
+    def take(self, timeout):
+        if sum(self.counts.values()):  # messages flow: let a few queue up for the next round
+            time.sleep(0.02)
+        real_take(self, timeout)
+
+    monkeypatch.setattr(BagWriter, 'write_many', write_many)
+    monkeypatch.setattr(BagRecorder, 'take', take)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bag_record_probe', context=context)
+    pub = node.create_publisher(Float64, '/dte', QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    stop = threading.Event()
+
+    def publish() -> None:
+        k = 0
+        while not stop.is_set():
+            pub.publish(Float64(data=float(k)))
+            k += 1
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=publish)
+    thread.start()
+    try:
+        result = record(tmp_path / 'bag', BagTopics(), duration=30.0, roles=(Role.DTE,))
+    finally:
+        stop.set()
+        thread.join()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert signalled and result.duration < 30.0  # stopped by the signal
+    bag = read_bag(result.path, BagTopics(), (Role.DTE,))
+    assert len(bag.dte) == result.counts['/dte'] >= signalled[0] >= 5
+    assert np.all(np.diff(bag.dte.values) == 1.0) and np.all(np.diff(bag.dte.times) > 0)
+    with sqlite3.connect(next(result.path.glob('*.db3'))) as db:
+        rows = db.execute('SELECT COUNT(*) FROM messages').fetchone()[0]
+    assert rows == len(bag.dte) and signal.getsignal(signal.SIGINT) is signal.default_int_handler

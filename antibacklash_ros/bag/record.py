@@ -3,10 +3,12 @@
 Each topic is subscribed with ``raw=True``, so the recorder takes the CDR bytes as
 they came over the wire and writes them unchanged (rclpy's ``serialize_message`` is
 never used). No executor serves it: :meth:`BagRecorder.take` waits once for all the
-topics and drains each, writing a round's messages in the order they were received. Messages are stamped with their receive
-time (``received_timestamp`` of the middleware, system clock), as
+topics and drains each, writing a round's messages in the order they were received.
+Messages are stamped with their receive time (``received_timestamp`` of the
+middleware, system clock), as
 ``ros2 bag record`` does. The bag is written beside its target and renamed
-into place when recording stops (Ctrl-C, SIGTERM or ``--duration``), so a bag
+into place when recording stops (Ctrl-C, SIGTERM or ``--duration``; the signals
+set a flag the loop reads between rounds, so a round is never cut in two), so a bag
 at the target path is always complete; further Ctrl-C or SIGTERM while the bag is
 being finished are noted and do not interrupt it (what was recorded is kept).
 
@@ -32,6 +34,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from antibacklash_ros.bag.errors import BagError
 from antibacklash_ros.bag.topics import MsgType, Role
 from antibacklash_ros.bag.writer import BagWriter, Storage
 
@@ -174,11 +177,16 @@ class BagRecorder(Node):
     def write_taken(self) -> None:
         """Write what :meth:`take` took and has not written (a Ctrl-C may stop it in between:
         the recording's end writes the rest)."""
-        entries, self._taken = self._taken, []
+        entries = self._taken
         if not entries:
             return
         entries.sort(key=lambda entry: entry[0])
-        self._bag.write_many([(connection, stamp, data) for stamp, connection, data in entries])
+        try:
+            self._bag.write_many([(connection, stamp, data) for stamp, connection, data in entries])
+        except BagError:
+            self._taken = []  # the bag is dropped: nothing more to write
+            raise
+        self._taken = []  # only once written: an exception before leaves them to the end's write
         for _, connection, _ in entries:
             self._count(connection)
 
@@ -216,10 +224,13 @@ def record(
     rclpy.init(args=args, context=context)
     previous = signal.getsignal(signal.SIGTERM)
 
-    def on_term(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
     previous_int = signal.getsignal(signal.SIGINT)
+    stopped: list[int] = []
+
+    def on_stop(signum: int, frame: object) -> None:
+        # A flag, not an exception: a KeyboardInterrupt raised wherever the loop happens to be
+        # could cut a round's write in two (taken from DDS, not yet in the bag: lost).
+        stopped.append(signum)
 
     def finishing(signum: int, frame: object) -> None:
         if log is not None:
@@ -227,7 +238,8 @@ def record(
 
     started = time.monotonic()
     try:
-        signal.signal(signal.SIGTERM, on_term)
+        signal.signal(signal.SIGTERM, on_stop)
+        signal.signal(signal.SIGINT, on_stop)
         with BagWriter(out, storage) as bag:
             node = BagRecorder(bag, topics, roles, context=context)
             node.log = log
@@ -235,7 +247,7 @@ def record(
                 log(f'recording {", ".join(node.counts)} to {bag.path} (Ctrl-C stops)')
             deadline = None if duration is None else started + duration
             try:
-                while context.ok():
+                while context.ok() and not stopped:
                     if deadline is not None and time.monotonic() >= deadline:
                         break
                     if until is not None and until():
