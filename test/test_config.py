@@ -160,4 +160,9 @@ def test_commands_accepted_is_check_command_value_by_value(kind):
 
     expected = np.array([node_takes(float(v)) for v in values])
     assert expected.any() and not expected.all()
+    # the rule as the README states it: finite, |value| within the bound (the preload in [0, bound])
+    with np.errstate(invalid='ignore'):
+        low = 0.0 if kind == 'preload' else -bound
+        written = np.isfinite(values) & (values >= low) & (values <= bound)
+    assert np.array_equal(expected, written)
     assert np.array_equal(commands_accepted(kind, values, limits), expected)

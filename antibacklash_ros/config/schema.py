@@ -342,30 +342,40 @@ def check_command(kind: str, value: float, limits: InputConfig, name: str | None
         raise ConfigError(f'{label} = {value!r}: expected a number in {unit}') from None
     if not math.isfinite(value):
         raise ConfigError(f'{label} = {value!r} {unit}: not a finite number')
-    if kind == 'torque' and abs(value) > limits.max_torque:
+    low, high = command_range(kind, limits)
+    if low <= value <= high:
+        return value
+    if kind == 'torque':
         raise ConfigError(f'{label} = {value:g} N*m: |T| above input.max_torque = {limits.max_torque:g} N*m')
-    if kind == 'preload' and not 0.0 <= value <= limits.max_preload:
+    if kind == 'preload':
         raise ConfigError(f'{label} = {value:g} m: allowed [0, {limits.max_preload:g}] m (input.max_preload)')
-    if kind == 'rack_force' and abs(value) > limits.max_rack_force:
-        raise ConfigError(
-            f'{label} = {value:g} N: |F| above input.max_rack_force = {limits.max_rack_force:g} N'
-        )
-    return value
+    raise ConfigError(f'{label} = {value:g} N: |F| above input.max_rack_force = {limits.max_rack_force:g} N')
+
+
+def command_range(kind: str, limits: InputConfig) -> tuple[float, float]:
+    """The closed interval a finite command of ``kind`` must lie in (the one rule of
+    :func:`check_command` and :func:`commands_accepted`): ``[-max, max]`` for a torque [N m]
+    and a rack force [N], ``[0, max_preload]`` for the preload [m].
+
+    Raises:
+        ValueError: For an unknown kind.
+    """
+    if kind == 'torque':
+        return -limits.max_torque, limits.max_torque
+    if kind == 'preload':
+        return 0.0, limits.max_preload
+    if kind == 'rack_force':
+        return -limits.max_rack_force, limits.max_rack_force
+    raise ValueError(f'unknown command kind {kind!r}')
 
 
 def commands_accepted(kind: str, values: np.ndarray, limits: InputConfig) -> np.ndarray:
     """:func:`check_command` of many values of one kind at once: True where it takes the value
     (finite and within the bound), False where it refuses it. For a replay's stream of
     commands; ``test_config`` holds the two to the same answer on the edges."""
+    low, high = command_range(kind, limits)
     values = np.asarray(values, dtype=float)
-    ok = np.isfinite(values)
-    if kind == 'torque':
-        return ok & (np.abs(values) <= limits.max_torque)
-    if kind == 'preload':
-        return ok & (values >= 0.0) & (values <= limits.max_preload)
-    if kind == 'rack_force':
-        return ok & (np.abs(values) <= limits.max_rack_force)
-    raise ValueError(f'unknown command kind {kind!r}')
+    return np.isfinite(values) & (values >= low) & (values <= high)
 
 
 INTEGRATOR_METHODS = ('exponential', 'rk4')
