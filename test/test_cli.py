@@ -79,6 +79,19 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], capsys: pytest.Captur
     assert len(err) == 1 and 'error:' in err[0]
 
 
+@pytest.mark.parametrize('field', ['pinion.mass=1e-30', 'rack.mass=1e-30', 'pinion.module=1e-30'])
+def test_valid_values_the_step_cannot_follow_are_one_line_and_exit_2(field: str, tmp_path: Path,
+                                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """Values inside their ranges but absurd (a body of 1e-30 kg, a module of 1e-30 m: modes far
+    beyond what a 10 us step follows) make the state non-finite: one error line saying the model
+    diverged (not a traceback), status 2, and no CSV left behind."""
+    out = tmp_path / 'out.csv'
+    assert main(['simulate', '--duration', '0.005', '--set', field, '--out', str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('antibacklash simulate: error:') and 'diverged' in err[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_console_script_prints_no_traceback() -> None:
     """The real entry point, in a process of its own, fails cleanly."""
     proc = subprocess.run([sys.executable, '-m', 'antibacklash_ros.cli.main', 'simulate', '--torque', 'inf'],

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from antibacklash_ros.cli.common import CliError
 from antibacklash_ros.config import ConfigError
+from antibacklash_ros.model.divergence import DivergedError
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
@@ -86,6 +87,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.func(args) or 0)
     except (ConfigError, CliError, ValueError, OSError) as err:
         print(f'antibacklash {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except DivergedError as err:
+        # Valid but absurd values (a mass, inertia or module near 0, a stiffness near the top of its
+        # range) whose modes the step cannot follow: a clear line, not a traceback.
+        print(f'antibacklash {args.command}: error: {err}: the model diverged; a mass, inertia or module '
+              f'this small, or a stiffness this large, is more than integrator.time_step resolves',
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f'antibacklash {args.command}: interrupted', file=sys.stderr)

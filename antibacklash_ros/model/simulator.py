@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from antibacklash_ros.model import instant, kernel, specialize
+from antibacklash_ros.model.divergence import DivergedError
 from antibacklash_ros.model.mechanism import Mechanism
 from antibacklash_ros.model.packed import Packed, contact_code, contact_of_code, pack
 from antibacklash_ros.model.stiffness import PeriodicSpline
@@ -136,10 +137,6 @@ _CONTACT_SIGN[[Contact.FREE, Contact.DRIVE, Contact.BACK]] = [0, 1, -1]
 """Snapshot.contact of each :class:`Contact`: 1 drive flank, 0 in the backlash, -1 back flank."""
 _MESH_SIGNS = _CONTACT_SIGN[[Contact.DRIVE, Contact.BACK, Contact.FREE]]
 """The same in the order :func:`instant.mesh_outputs` takes them."""
-
-
-class DivergedError(RuntimeError):
-    """The integration produced a non-finite state."""
 
 
 class _TableBuilder:
