@@ -118,104 +118,26 @@ def test_second_ctrl_c_while_finishing_keeps_the_bag(tmp_path, monkeypatch):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def test_messages_taken_when_ctrl_c_comes_are_written(tmp_path, monkeypatch):
-    """The recorder takes a round of messages from DDS and then writes them; a Ctrl-C in between
-    (here raised as the first round of five messages or more is about to be written) stops the recording,
-    and the messages already taken are in the bag, each once, at their receive times (strictly
-    increasing, with the values in the order published)."""
+def _record_a_counting_stream(tmp_path, monkeypatch, pause: float):
+    """Record ``/dte`` while a probe publishes 0, 1, 2, ... at about 1 kHz (reliable), each round
+    of the recorder waiting ``pause`` [s] once messages flow, so that rounds hold several; stopped
+    by whatever the caller made interrupt it (30 s at most). Returns the RecordResult."""
     import threading
     import time
 
-    import numpy as np
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
     from antibacklash_ros.bag.record import BagRecorder, record
 
-    real = BagRecorder.write_taken
-    interrupted = []
-
-    def write_taken(self):
-        if len(self._taken) >= 5 and not interrupted:
-            interrupted.append(len(self._taken))
-            raise KeyboardInterrupt
-        real(self)
-
     real_take = BagRecorder.take
 
     def take(self, timeout):
         if sum(self.counts.values()):  # messages flow: let a few queue up for the next round
-            time.sleep(0.05)
+            time.sleep(pause)
         real_take(self, timeout)
 
-    monkeypatch.setattr(BagRecorder, 'write_taken', write_taken)
-    monkeypatch.setattr(BagRecorder, 'take', take)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('bag_record_probe', context=context)
-    pub = node.create_publisher(Float64, '/dte', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    stop = threading.Event()
-
-    def publish() -> None:
-        k = 0
-        while not stop.is_set():
-            pub.publish(Float64(data=float(k)))
-            k += 1
-            time.sleep(0.001)
-
-    thread = threading.Thread(target=publish)
-    thread.start()
-    try:
-        result = record(tmp_path / 'bag', BagTopics(), duration=30.0, roles=(Role.DTE,))
-    finally:
-        stop.set()
-        thread.join()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    assert interrupted and result.duration < 30.0  # stopped by the interrupt
-    bag = read_bag(result.path, BagTopics(), (Role.DTE,))
-    assert len(bag.dte) == result.counts['/dte'] >= interrupted[0] >= 5
-    assert np.all(np.diff(bag.dte.times) > 0) and np.all(np.diff(bag.dte.values) == 1.0)
-
-
-def test_ctrl_c_while_a_round_is_written_loses_and_repeats_nothing(tmp_path, monkeypatch):
-    """A real SIGINT that arrives while the recorder writes a round of messages (here sent from
-    inside the write, before the rows go in) stops the recording; the round is in the bag whole,
-    each message once: the values published 0, 1, 2, ... are recorded without a gap, and the
-    bag's metadata counts what its messages table holds."""
-    import os
-    import signal
-    import sqlite3
-    import threading
-    import time
-
-    import numpy as np
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import Float64
-
-    from antibacklash_ros.bag.record import BagRecorder, record
-    from antibacklash_ros.bag.writer import BagWriter
-
-    real_write_many = BagWriter.write_many
-    signalled = []
-
-    def write_many(self, entries):
-        if len(entries) >= 5 and not signalled:
-            signalled.append(len(entries))
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)  # the signal is handled here, in the middle of the round's write
-        real_write_many(self, entries)
-
-    real_take = BagRecorder.take
-
-    def take(self, timeout):
-        if sum(self.counts.values()):  # messages flow: let a few queue up for the next round
-            time.sleep(0.02)
-        real_take(self, timeout)
-
-    monkeypatch.setattr(BagWriter, 'write_many', write_many)
     monkeypatch.setattr(BagRecorder, 'take', take)
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -233,12 +155,66 @@ def test_ctrl_c_while_a_round_is_written_loses_and_repeats_nothing(tmp_path, mon
     thread = threading.Thread(target=publish)
     thread.start()
     try:
-        result = record(tmp_path / 'bag', BagTopics(), duration=30.0, roles=(Role.DTE,))
+        return record(tmp_path / 'bag', BagTopics(), duration=30.0, roles=(Role.DTE,))
     finally:
         stop.set()
         thread.join()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_messages_taken_when_ctrl_c_comes_are_written(tmp_path, monkeypatch):
+    """The recorder takes a round of messages from DDS and then writes them; a Ctrl-C in between
+    (here raised as the first round of five messages or more is about to be written) stops the recording,
+    and the messages already taken are in the bag, each once, at their receive times (strictly
+    increasing, with the values in the order published)."""
+    import numpy as np
+
+    from antibacklash_ros.bag.record import BagRecorder
+
+    real = BagRecorder.write_taken
+    interrupted = []
+
+    def write_taken(self):
+        if len(self._taken) >= 5 and not interrupted:
+            interrupted.append(len(self._taken))
+            raise KeyboardInterrupt
+        real(self)
+
+    monkeypatch.setattr(BagRecorder, 'write_taken', write_taken)
+    result = _record_a_counting_stream(tmp_path, monkeypatch, 0.05)
+    assert interrupted and result.duration < 30.0  # stopped by the interrupt
+    bag = read_bag(result.path, BagTopics(), (Role.DTE,))
+    assert len(bag.dte) == result.counts['/dte'] >= interrupted[0] >= 5
+    assert np.all(np.diff(bag.dte.times) > 0) and np.all(np.diff(bag.dte.values) == 1.0)
+
+
+def test_ctrl_c_while_a_round_is_written_loses_and_repeats_nothing(tmp_path, monkeypatch):
+    """A real SIGINT that arrives while the recorder writes a round of messages (here sent from
+    inside the write, before the rows go in) stops the recording; the round is in the bag whole,
+    each message once: the values published 0, 1, 2, ... are recorded without a gap, and the
+    bag's metadata counts what its messages table holds."""
+    import os
+    import signal
+    import sqlite3
+    import time
+
+    import numpy as np
+
+    from antibacklash_ros.bag.writer import BagWriter
+
+    real_write_many = BagWriter.write_many
+    signalled = []
+
+    def write_many(self, entries):
+        if len(entries) >= 5 and not signalled:
+            signalled.append(len(entries))
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the signal is handled here, in the middle of the round's write
+        real_write_many(self, entries)
+
+    monkeypatch.setattr(BagWriter, 'write_many', write_many)
+    result = _record_a_counting_stream(tmp_path, monkeypatch, 0.02)
     assert signalled and result.duration < 30.0  # stopped by the signal
     bag = read_bag(result.path, BagTopics(), (Role.DTE,))
     assert len(bag.dte) == result.counts['/dte'] >= signalled[0] >= 5
