@@ -304,10 +304,19 @@ def replay_grid_stream(
         i = np.searchsorted(ev_steps, steps, side='right') - 1
         return np.where(i >= 0, ev_torque[np.maximum(i, 0)] if ev_torque.size else initial, initial)
 
+    def torque_over(ev: tuple[np.ndarray, np.ndarray], a: int, b: int) -> np.ndarray:
+        """``torque_at(ev, np.arange(a, b))``, the torque at each step of [a, b), by repeating each
+        event's torque over its steps instead of searching every step (a chunk's 50 000 steps)."""
+        ev_steps, ev_torque = ev
+        lo, hi = np.searchsorted(ev_steps, [a, b - 1], side='right')  # events in (a, b - 1]: lo..hi-1
+        values = np.concatenate([torque_at(ev, np.array([a])), ev_torque[lo:hi]])
+        starts = np.concatenate([[a], ev_steps[lo:hi], [b]]) - a
+        return np.repeat(values, np.diff(starts))  # equal event steps: the last one holds (count 0 before)
+
     first = int(head_steps[0])
     ev = events.window(0)
     if first > 0:
-        sim.advance_steps(first, 0, torque_at(ev, np.arange(0, first)))
+        sim.advance_steps(first, 0, torque_over(ev, 0, first))
     sim.torque = float(torque_at(ev, np.array([first]))[0])
     sink.add(origin, sim.snapshot(), state.steps)
     events.passed(first)
@@ -322,7 +331,7 @@ def replay_grid_stream(
             raise NotStreamable('a grid not of whole steps')  # after a uniform first chunk: hours on
         a, b = state.steps, int(steps[-1])
         ev = events.window(a)
-        traj = sim.advance_steps(b - a, step_period, torque_at(ev, np.arange(a, b)))
+        traj = sim.advance_steps(b - a, step_period, torque_over(ev, a, b))
         torque = torque_at(ev, steps)
         sim.torque = float(torque[-1])
         x = sim._input_vector(torque)  # noqa: SLF001 - the inputs at each sample, as snapshot() takes them
