@@ -276,3 +276,30 @@ def test_a_namesake_found_while_starting_is_refused_even_after_the_first_ticks(t
         if twin is not None and twin.alive():
             twin.stop()
         rclpy.try_shutdown(context=other)
+
+
+def test_a_ctrl_c_that_python_wraps_while_the_node_loads_is_still_quiet(monkeypatch):
+    """Python wraps an exception raised inside a class attribute's __set_name__ in a RuntimeError
+    ("Error calling __set_name__"): a Ctrl-C that landed there while the node's modules loaded (a
+    dataclass field of the schema, seen once in CI at 0.3 s) ended in a traceback and status 1.
+    It ends quietly with status 0."""
+    import types
+
+    class Hook:
+        def __set_name__(self, owner, name):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)  # the handler runs here, inside __set_name__
+
+    class Loading(types.ModuleType):
+        def __getattr__(self, name):
+            type('Late', (), {'field': Hook()})  # as a dataclass of the schema is made
+            raise AttributeError(name)
+
+    monkeypatch.setitem(sys.modules, 'antibacklash_ros.node.twin_node', Loading('twin_node'))
+    monkeypatch.setattr(startup, 'end_with_parent', lambda: None)
+    monkeypatch.setattr(startup, '_quiet_exit', [])
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        assert startup.main([]) == 0
+    finally:
+        signal.signal(signal.SIGINT, previous)

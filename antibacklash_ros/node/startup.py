@@ -27,7 +27,12 @@ reported after a ``colcon build`` without the install hook; today's kernel compi
 _PR_SET_PDEATHSIG = 1
 
 
+_quiet_exit: list[bool] = []
+"""Non-empty once :func:`_exit_quietly` ran (a Ctrl-C while the process loads)."""
+
+
 def _exit_quietly(signum: int, frame: object) -> None:
+    _quiet_exit.append(True)
     raise SystemExit(0)
 
 
@@ -170,6 +175,13 @@ def main(args: Sequence[str] | None = None) -> int:
     """
     quiet_interrupts()
     end_with_parent()
-    from antibacklash_ros.node.twin_node import run
+    try:
+        from antibacklash_ros.node.twin_node import run
+    except Exception:
+        # Python wraps what some hooks raise (a dataclass field's __set_name__: "Error calling
+        # __set_name__", a RuntimeError): a Ctrl-C landing there is still a quiet end.
+        if _quiet_exit:
+            return 0
+        raise
 
     return run(list(sys.argv if args is None else args))
