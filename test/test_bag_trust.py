@@ -316,3 +316,85 @@ def test_outputs_read_in_batches_are_those_read_one_at_a_time(tmp_path, case, pl
     assert len(batched[0]) == 300
     if case == 'names swapped at one tick':  # read by name: the swapped columns back in place
         assert np.isfinite(batched[2]).all()
+
+
+def _as_ros2_bag_writes(source, target, plugin, compression=None, files=1):
+    """Copy a bag as ``ros2 bag record`` may write it: zstd-compressed per message or per file
+    (``--compression-mode``), or split into ``files`` files of consecutive times
+    (``--max-bag-duration``), one metadata.yaml listing them in order. Written by rosbags, not
+    by the bag tools."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode
+    from ruamel.yaml import YAML
+
+    with Reader(source) as reader:
+        connections = list(reader.connections)
+        messages = [(conn.topic, t, bytes(data)) for conn, t, data in reader.messages()]
+    times = np.array([t for _, t, _ in messages])
+    edges = [int(times[len(times) * i // files]) for i in range(1, files)]
+    parts = []
+    for i in range(files):
+        part = target.parent / f'{target.name}.part{i}'
+        writer = Writer(part, version=9, storage_plugin=plugin)
+        if compression is not None:
+            writer.set_compression(CompressionMode[compression], CompressionFormat.ZSTD)
+        writer.open()
+        conns = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=typestore(),
+                                                offered_qos_profiles=c.ext.offered_qos_profiles)
+                 for c in connections}
+        low, high = ([times[0]] + edges)[i], (edges + [times[-1] + 1])[i]
+        for topic, t, data in messages:
+            if low <= t < high:
+                writer.write(conns[topic], t, data)
+        writer.close()
+        parts.append(part)
+    if files == 1:
+        parts[0].rename(target)
+        return target
+    yaml = YAML()
+    infos = [yaml.load((p / 'metadata.yaml').read_text())['rosbag2_bagfile_information'] for p in parts]
+    target.mkdir()
+    whole, names = infos[0], []
+    for i, (part, info) in enumerate(zip(parts, infos)):
+        (data,) = [p for p in part.iterdir() if p.name != 'metadata.yaml']
+        names.append(f'{target.name}_{i}{data.name[len(part.name):]}')
+        data.rename(target / names[-1])
+        info['files'][0]['path'] = names[-1]
+        shutil.rmtree(part)
+    whole['relative_file_paths'] = names
+    whole['files'] = [info['files'][0] for info in infos]
+    whole['message_count'] = sum(info['message_count'] for info in infos)
+    for i, entry in enumerate(whole['topics_with_message_count']):
+        entry['message_count'] = sum(info['topics_with_message_count'][i]['message_count'] for info in infos)
+    last = infos[-1]
+    end = last['starting_time']['nanoseconds_since_epoch'] + last['duration']['nanoseconds']
+    whole['duration']['nanoseconds'] = end - whole['starting_time']['nanoseconds_since_epoch']
+    with open(target / 'metadata.yaml', 'w') as f:
+        yaml.dump({'rosbag2_bagfile_information': whole}, f)
+    return target
+
+
+AS_RECORDED = [pytest.param(plugin, compression, files, id=f'{name}-{label}')
+               for plugin, name in ((StoragePlugin.SQLITE3, 'sqlite3'), (StoragePlugin.MCAP, 'mcap'))
+               for compression, files, label in (('MESSAGE', 1, 'zstd-per-message'), ('FILE', 1, 'zstd-per-file'),
+                                                 (None, 3, 'three-files'), ('MESSAGE', 2, 'zstd-two-files'))]
+
+
+@pytest.mark.parametrize(('plugin', 'compression', 'files'), AS_RECORDED)
+def test_compressed_and_split_bags_read_and_replay_as_the_plain_one(tmp_path, capsys, plugin, compression, files):
+    """The live golden bag as ``ros2 bag record`` writes it with compression or split into files:
+    read message for message as the plain bag (every file, in order; decompressed), and its
+    replay matches its recording at the default tolerances."""
+    copy = _as_ros2_bag_writes(DATA / 'live_sqlite3', tmp_path / 'copy', plugin, compression, files)
+    from ruamel.yaml import YAML
+
+    info = YAML().load((copy / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['compression_mode'] == (compression or '').lower()
+    assert len([p for p in copy.iterdir() if p.name != 'metadata.yaml']) == files
+    plain, got = read_bag(DATA / 'live_sqlite3', TOPICS), read_bag(copy, TOPICS)
+    assert got.counts == plain.counts and sum(got.counts.values()) > 2000
+    assert got.commands == plain.commands
+    np.testing.assert_array_equal(got.joint_states.stamps, plain.joint_states.stamps)
+    np.testing.assert_array_equal(got.joint_states.values, plain.joint_states.values)
+    np.testing.assert_array_equal(got.dte.values, plain.dte.values)
+    assert main(['bag', 'compare', str(copy), '--config', str(GOLDEN_CONFIG)]) == 0
+    assert capsys.readouterr().out.rstrip().endswith('PASS')
