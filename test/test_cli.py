@@ -121,3 +121,22 @@ def test_every_subcommand_has_help() -> None:
         with pytest.raises(SystemExit) as done:
             main([command, '--help'])
         assert done.value.code == 0
+
+
+def test_progress_time_left_is_the_speed_since_the_first_report(monkeypatch: pytest.MonkeyPatch,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """10 s of set-up, then 1 % a second: 98 s left at 2 % (not the 539 s that counting the
+    set-up as progress gives), none claimed before there is a speed, 0 at the end."""
+    from antibacklash_ros.cli import common
+
+    clock = [100.0]
+    monkeypatch.setattr(common.time, 'monotonic', lambda: clock[0])
+    progress = common.Progress('replaying')
+    for now, fraction in ((110.0, 0.01), (111.0, 0.02), (209.0, 1.0)):
+        clock[0] = now
+        progress(fraction)
+    progress.done()
+    lines = capsys.readouterr().err.strip('\n').split('\r')[1:]
+    assert lines == ['replaying:   1.0 %    10.0 s elapsed,    ... s left ',
+                     'replaying:   2.0 %    11.0 s elapsed,   98.0 s left ',
+                     'replaying: 100.0 %   109.0 s elapsed,    0.0 s left ']

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import TYPE_CHECKING
@@ -73,8 +74,36 @@ def set_preload(config: Config, value: float | None, option: str = '--preload') 
     return replace_fields(config, {channel.config_field: value})
 
 
+class TimeLeft:
+    """The time a run has left, judged from its progress since its first report, not since its
+    start: what a run does before its first fraction (imports, tables, reading, starting
+    workers) says nothing of its speed: counted in, it showed "570 s left" for a replay that took
+    1.6 s."""
+
+    def __init__(self) -> None:
+        self._first: tuple[float, float] | None = None
+
+    def __call__(self, fraction: float, now: float) -> float:
+        """Seconds left at ``fraction`` (0..1) done at monotonic time ``now`` [s]; 0 when done,
+        NaN before any progress since the first report."""
+        if fraction >= 1.0:
+            return 0.0
+        if self._first is None:
+            self._first = (now, fraction)
+        t0, f0 = self._first
+        if fraction <= f0 or now <= t0:
+            return math.nan
+        return (now - t0) * (1.0 - fraction) / (fraction - f0)
+
+    @staticmethod
+    def text(seconds: float) -> str:
+        """``  12.3 s left``, or ``   ... s left`` for NaN."""
+        return '   ... s left' if math.isnan(seconds) else f'{seconds:6.1f} s left'
+
+
 class Progress:
-    """A one-line progress indication on stderr for runs longer than a moment.
+    """A one-line progress indication on stderr for runs longer than a moment (the time left:
+    :class:`TimeLeft`).
 
     Args:
         label: What is running.
@@ -87,18 +116,19 @@ class Progress:
         self.start = time.monotonic()
         self.shown = False
         self._last = 0.0
+        self._left = TimeLeft()
 
     def __call__(self, fraction: float) -> None:
         """Report the fraction done, 0..1."""
         now = time.monotonic()
+        left = self._left(fraction, now)
         elapsed = now - self.start
         if elapsed < self.delay or (now - self._last < 0.2 and fraction < 1.0):
             return
         self._last = now
         self.shown = True
-        eta = elapsed * (1.0 - fraction) / fraction if fraction > 0 else float('nan')
         sys.stderr.write(f'\r{self.label}: {100 * fraction:5.1f} %  {elapsed:6.1f} s elapsed, '
-                         f'{eta:6.1f} s left ')
+                         f'{TimeLeft.text(left)} ')
         sys.stderr.flush()
 
     def done(self) -> None:
@@ -108,5 +138,5 @@ class Progress:
             sys.stderr.flush()
 
 
-__all__ = ['CliError', 'ConfigError', 'Progress', 'add_config_options', 'config_from_args', 'require_kind',
+__all__ = ['CliError', 'ConfigError', 'Progress', 'TimeLeft', 'add_config_options', 'config_from_args', 'require_kind',
            'set_preload']

@@ -9,6 +9,7 @@ its inputs, and a rerun of the same command computes only what is missing.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from antibacklash_ros.cli.common import CliError, add_config_options, config_from_args
+from antibacklash_ros.cli.common import CliError, TimeLeft, add_config_options, config_from_args
 from antibacklash_ros.config import ConfigError, to_mapping
 
 if TYPE_CHECKING:
@@ -196,16 +197,17 @@ class _PointProgress:
         self.start = time.monotonic()
         self.shown = False
         self.last = 0.0
+        self._left = TimeLeft()
 
     def __call__(self, done: int, total: int) -> None:
         now = time.monotonic()
+        left = self._left(done / total, now) if total else math.nan
         elapsed = now - self.start
         if elapsed < 1.0 or (now - self.last < 0.2 and done < total) or total == 0:
             return
         self.last = now
         self.shown = True
-        eta = f'{elapsed * (total - done) / done:6.1f} s left' if done else '   ... s left'
-        sys.stderr.write(f'\rmap: {done}/{total} points  {elapsed:6.1f} s elapsed, {eta} ')
+        sys.stderr.write(f'\rmap: {done}/{total} points  {elapsed:6.1f} s elapsed, {TimeLeft.text(left)} ')
         sys.stderr.flush()
 
     def done(self) -> None:
