@@ -146,6 +146,7 @@ def test_divergence_leaves_nothing(tmp_path, capsys):
                    '--set', 'integrator.time_step=1e-4', '--set', 'simulation.output_interval=1e-4'])
     last = capsys.readouterr().err.strip().splitlines()[-1]  # after any progress line
     assert status == 2 and last.startswith('antibacklash bag: error:') and 'non-finite' in last
+    assert 'integrator.time_step does not resolve' in last
     assert list(tmp_path.iterdir()) == []
 
 

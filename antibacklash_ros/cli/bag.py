@@ -38,7 +38,6 @@ from antibacklash_ros.bag.topics import (
 )
 from antibacklash_ros.bag.writer import Storage
 from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
-from antibacklash_ros.model.simulator import DivergedError
 
 if TYPE_CHECKING:
     import argparse
@@ -235,7 +234,7 @@ def _replay(args: argparse.Namespace, config: Config, topics: BagTopics, source:
         return replay_bag(source, out, config, topics, storage=storage, origin=origin,
                           samples=SampleTimes(args.samples), timing=CommandTiming(args.command_timing),
                           rate=args.rate, tail=args.tail, progress=progress)
-    except (BagError, DivergedError) as err:
+    except BagError as err:
         raise CliError(str(err)) from None
     finally:
         progress.done()
@@ -415,7 +414,7 @@ def run_scenario_bag(args: argparse.Namespace, config: Config) -> int:
     try:
         result = simulate_to_bag(scenario, args.bag, config, BagTopics.from_config(config),
                                  storage=Storage(args.storage), progress=progress)
-    except (BagError, DivergedError) as err:
+    except BagError as err:
         raise CliError(str(err)) from None
     finally:
         progress.done()

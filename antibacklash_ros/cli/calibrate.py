@@ -20,7 +20,6 @@ from antibacklash_ros.bag.replay import CommandTiming
 from antibacklash_ros.cli.bag import _origin, add_topic_options, topics_from_args
 from antibacklash_ros.cli.common import CliError, add_config_options, config_from_args, require_kind
 from antibacklash_ros.config import dump_ros_parameters
-from antibacklash_ros.model.simulator import DivergedError
 
 if TYPE_CHECKING:
     import argparse
@@ -76,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
                  f'{len(recording.commands)} commands; fitting {", ".join(names)}')
         result = calibrate(recording, config, names, skip_unidentifiable=args.skip_unidentifiable,
                            max_evaluations=args.max_iterations, progress=progress)
-    except (BagError, CalibrationError, DivergedError) as err:
+    except (BagError, CalibrationError) as err:
         raise CliError(str(err)) from None
     header = [f'# Calibrated by antibacklash calibrate from {source} (fitted: '
               f'{", ".join(e.name for e in result.estimates if e.identifiable)}).']

@@ -90,9 +90,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except DivergedError as err:
         # Valid but absurd values (a mass, inertia or module near 0, a stiffness near the top of its
-        # range) whose modes the step cannot follow: a clear line, not a traceback.
-        print(f'antibacklash {args.command}: error: {err}: the model diverged; a mass, inertia or module '
-              f'this small, or a stiffness this large, is more than integrator.time_step resolves',
+        # range, an explicit method at a long step) whose modes the step cannot follow: a clear
+        # line, not a traceback.
+        print(f'antibacklash {args.command}: error: {err}: the model diverged: integrator.time_step does '
+              f'not resolve the fastest modes of these masses, inertias, module and stiffnesses',
               file=sys.stderr)
         return 2
     except KeyboardInterrupt:
