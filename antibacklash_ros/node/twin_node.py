@@ -643,7 +643,8 @@ class AntibacklashTwin(Node):
                 self._pacer.tick(sim.advance)
             except DivergedError as err:
                 self._diverged_reason = str(err)
-                self.get_logger().error(f'{err}; outputs stopped, call ~/reset to recover')
+                self.get_logger().error(f'{err}; outputs stopped: ~/reset starts again from the initial state with '
+                                        f'the commands of the parameters (if those diverged too, set others first)')
                 self._publish_diagnostics()
             else:
                 self._publish(inputs, stamp_ns)
@@ -747,7 +748,7 @@ class AntibacklashTwin(Node):
         new_rejected, self._rejected_reported = rejected - self._rejected_reported, rejected
         level, notes = DiagnosticStatus.OK, []
         if self._diverged_reason:
-            level, notes = DiagnosticStatus.ERROR, [f'diverged ({self._diverged_reason}); call ~/reset']
+            level, notes = DiagnosticStatus.ERROR, [f'diverged ({self._diverged_reason}); ~/reset starts again from the initial state']
         elif self._paused:
             notes.append('paused')
         else:
