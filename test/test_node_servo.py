@@ -166,3 +166,43 @@ def test_the_timeout_can_be_switched_off(servo):
     start = now_ns(rec)
     assert probe.spin_until(lambda: now_ns(rec) > start + 3 * TIMEOUT_NS, 10.0)
     assert rec['applied'].last.effort[0] == 3.0
+
+
+def test_a_clock_that_jumps_back_does_not_stretch_the_hold(tmp_path):
+    """use_sim_time with a /clock that jumps back 50 s after a torque command: the hold counts
+    from the jump, so the safe command comes one timeout after it (said in the log), not 50 s
+    later when the clock is past the command again."""
+    from rosgraph_msgs.msg import Clock
+
+    ns_ = '/jump'
+    probe = Probe()
+    applied = probe.record(JointState, f'{ns_}/applied_commands', keep=200, qos=LATCHED)
+    sim_time = probe.record(TimeReference, f'{ns_}/sim_time', keep=200)
+    clock_pub = probe.node.create_publisher(Clock, '/clock', 10)
+    clock = {'t': 100_000_000_000}  # 100 s of someone else's simulated time [ns]
+
+    def tick_clock() -> None:
+        clock['t'] += 5_000_000  # a clock at wall speed: 5 ms every 5 ms
+        t = clock['t']
+        clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
+
+    probe.node.create_timer(0.005, tick_clock)
+    proc = TwinProcess([*CONSTANT_STIFFNESS, '-r', f'__ns:={ns_}', '-p', 'use_sim_time:=true',
+                        '-p', 'node.publish_rate:=200.0', '-p', 'node.status_period:=0.0',
+                        '-p', 'input.command_timeout:=0.3'], tmp_path / 'twin.log')
+    try:
+        assert probe.spin_until(lambda: sim_time.count > 5 and applied.count > 0 or not proc.alive(), 60.0), \
+            proc.log()
+        count = applied.count
+        probe.publish(Float64, f'{ns_}/torque', Float64(data=10.0),
+                      until=lambda: any(m.effort[0] == 10.0 for m in applied.since(count)))
+        clock['t'] -= 50_000_000_000  # the clock restarts 50 s earlier
+        jumped = clock['t']
+        count = applied.count
+        assert probe.spin_until(lambda: any(list(m.effort) == SAFE for m in applied.since(count)), 5.0), proc.log()
+        safe = next(m for m in applied.since(count) if list(m.effort) == SAFE)
+        assert jumped < ns(safe.header.stamp) <= jumped + TIMEOUT_NS + SLACK_NS
+        assert 'ROS time went back' in proc.log() and TIMEOUT_LINE in proc.log()
+    finally:
+        probe.close()
+        assert proc.stop() == 0, proc.log()

@@ -316,6 +316,19 @@ class CommandTimeout:
         """The last drive command (at ``last_ns``) no longer holds at ``now_ns``."""
         return self.enabled and now_ns - last_ns > self.timeout_ns
 
+    @staticmethod
+    def hold_start(last_ns: int, now_ns: int) -> int:
+        """Where the hold of the last drive command counts from at ``now_ns``: ``last_ns``, or
+        ``now_ns`` when the clock went back before it (a ``/clock`` restarted or rewound, the
+        system clock stepped back, ``use_sim_time`` switched on), so that a jump back cannot
+        stretch the hold until the clock is past the command again. Bag times never go back, so
+        in a replay this is always ``last_ns``.
+
+        >>> CommandTimeout.hold_start(last_ns=101, now_ns=150), CommandTimeout.hold_start(101, 50)
+        (101, 50)
+        """
+        return min(last_ns, now_ns)
+
 
 def inputs_in_force(commanded: Inputs, last_ns: int, now_ns: int, rule: CommandTimeout) -> Inputs:
     """The inputs a tick starting at ``now_ns`` runs on (the one rule for node and replay).

@@ -668,6 +668,13 @@ class AntibacklashTwin(Node):
         """
         if self._last_drive_ns is None:
             self._last_drive_ns = now_ns
+        start = CommandTimeout.hold_start(self._last_drive_ns, now_ns)
+        if start != self._last_drive_ns:
+            if self._timeout.enabled and not self._timed_out:
+                self.get_logger().warning(
+                    f'ROS time went back {(self._last_drive_ns - now_ns) * 1e-9:.9g} s before the last drive command '
+                    f'(a /clock restarted, the system clock stepped): its command timeout counts from now')
+            self._last_drive_ns = start
         if not self._timed_out and self._timeout.expired(self._last_drive_ns, now_ns):
             self._timed_out = True
             self._commands = inputs_in_force(self._commands, self._last_drive_ns, now_ns, self._timeout)
@@ -748,7 +755,8 @@ class AntibacklashTwin(Node):
         new_rejected, self._rejected_reported = rejected - self._rejected_reported, rejected
         level, notes = DiagnosticStatus.OK, []
         if self._diverged_reason:
-            level, notes = DiagnosticStatus.ERROR, [f'diverged ({self._diverged_reason}); ~/reset starts again from the initial state']
+            level = DiagnosticStatus.ERROR
+            notes = [f'diverged ({self._diverged_reason}); ~/reset starts again from the initial state']
         elif self._paused:
             notes.append('paused')
         else:
