@@ -41,6 +41,7 @@ def test_plain_mapping_and_parameter_file_are_the_same() -> None:
         ('pinion.colour=red', ['pinion.colour', 'no such configuration field']),
         ('travel.minimum=0.2', ['travel.minimum', 'travel.maximum']),
         ('load.coulomb=1e6', ['load.coulomb', 'load.coulomb_velocity', 'too stiff']),
+        ('input.command_timeout=1e-9', ['input.command_timeout', 'two ticks', '0.002 s']),
     ],
 )
 def test_bad_values_are_rejected_naming_field_value_and_range(override: str, words: list[str]) -> None:
@@ -166,3 +167,13 @@ def test_commands_accepted_is_check_command_value_by_value(kind):
         written = np.isfinite(values) & (values >= low) & (values <= bound)
     assert np.array_equal(expected, written)
     assert np.array_equal(commands_accepted(kind, values, limits), expected)
+
+
+def test_a_command_timeout_of_two_ticks_is_the_shortest() -> None:
+    """At 1 kHz: 0 (off) and 2 ms are taken, just under 2 ms is not; at 100 Hz 20 ms is the least."""
+    assert load_config(overrides=['input.command_timeout=0']).input.command_timeout == 0.0
+    assert load_config(overrides=['input.command_timeout=0.002']).input.command_timeout == 0.002
+    with pytest.raises(ConfigError, match='two ticks'):
+        load_config(overrides=['input.command_timeout=0.00199'])
+    with pytest.raises(ConfigError, match='0.02 s'):
+        load_config(overrides=['input.command_timeout=0.01', 'node.publish_rate=100'])

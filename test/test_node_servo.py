@@ -157,9 +157,25 @@ def test_parameters_and_reset_restart_the_timeout(servo):
 
 
 def test_the_timeout_can_be_switched_off(servo):
+    """Off while it has fired: the diagnostics say off at once (not 'expired' for good), the
+    safe command holds until the next command, and that command holds for good."""
     _, probe, rec = servo
+    count = rec['applied'].count
+    (result,) = probe.set_parameters(NODE, input__torque=5.0)
+    assert result.successful
+    assert probe.spin_until(lambda: any(m.effort[0] == 5.0 for m in rec['applied'].since(count)), 5.0)
+    wait_safe(probe, rec, count)
+    assert probe.spin_until(lambda: status(rec) is not None and 'command timeout' in status(rec).message, 5.0)
     (result,) = probe.set_parameters(NODE, input__command_timeout=0.0)
     assert result.successful
+
+    def off() -> bool:
+        st = status(rec)
+        values = {} if st is None else {v.key: v.value for v in st.values}
+        return values.get('command timeout') == 'off' and 'command timeout' not in st.message
+
+    assert probe.spin_until(off, 5.0), status(rec)
+    assert list(rec['applied'].last.effort) == SAFE
     count = rec['applied'].count
     probe.publish(Float64, f'{NS}/torque', Float64(data=3.0),
                   until=lambda: any(m.effort[0] == 3.0 for m in rec['applied'].since(count)))

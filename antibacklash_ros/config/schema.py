@@ -622,6 +622,15 @@ def check_consistency(config: Config) -> None:
             f'node.status_period = {config.node.status_period:g} s: 0 (off) or at least '
             f'{MIN_STATUS_PERIOD:g} s (one log line per period)'
         )
+    timeout, tick = config.input.command_timeout, 1.0 / config.node.publish_rate
+    if 0.0 < timeout < 2.0 * tick:
+        # A command starts a tick at once and the next tick starts a period later: a shorter
+        # hold expires before every tick but the first (the command ignored), and one of about
+        # a period flips between the command and the safe one with the timer's jitter.
+        raise ConfigError(
+            f'input.command_timeout = {timeout:g} s: 0 (off) or at least two ticks, '
+            f'2 / node.publish_rate = {2.0 * tick:g} s'
+        )
     if config.errors.spacing_file and any(config.errors.spacing_sigma):
         raise ConfigError(
             f'errors.spacing_file = {config.errors.spacing_file!r} and errors.spacing_sigma = '

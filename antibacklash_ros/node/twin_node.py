@@ -105,6 +105,11 @@ START_GRACE = 5.0
 """For this long [s] after it starts ticking, a twin that finds a namesake still refuses to run
 (discovery can take seconds on a loaded machine); after it, it reports the namesake instead."""
 
+LOG_THROTTLE = 1.0
+"""The command timeout's expiry and clearing are logged at most this often [s] (a stream of
+commands a little slower than the timeout flips them every command; /diagnostics and
+``applied_commands`` show each)."""
+
 NAMESAKE_CHECK = 0.1
 """Period [s] of the namesake check during START_GRACE."""
 
@@ -399,6 +404,9 @@ class AntibacklashTwin(Node):
             self._drive_commanded(self._rule_now_ns())
         self._limits = CommandLimits.from_config(config)
         self._timeout = CommandTimeout.from_config(config)
+        if self._timed_out and not self._timeout.enabled:
+            self._timed_out = False  # the safe commands hold until the next command, with no timeout
+            self.get_logger().info('command timeout switched off: torque 0, rack force 0 until the next command')
         if 'node.real_time_factor' in names:
             self._pacer.set_real_time_factor(config.node.real_time_factor)
         if 'node.status_period' in names:
@@ -461,7 +469,7 @@ class AntibacklashTwin(Node):
         self._last_drive_ns = at_ns
         if self._timed_out:
             self._timed_out = False
-            self.get_logger().info('drive commands again: command timeout cleared')
+            self.get_logger().info('drive commands again: command timeout cleared', throttle_duration_sec=LOG_THROTTLE)
 
     def _on_torque(self, msg: Float64) -> None:
         value = self._checked(Command.TORQUE, check_torque, msg.data)
@@ -680,7 +688,8 @@ class AntibacklashTwin(Node):
             self._commands = inputs_in_force(self._commands, self._last_drive_ns, now_ns, self._timeout)
             self.get_logger().warning(
                 f'no torque or rack force command for {self._timeout.timeout_ns * 1e-9:g} s '
-                '(input.command_timeout): torque 0, rack force 0 until the next command')
+                '(input.command_timeout): torque 0, rack force 0 until the next command',
+                throttle_duration_sec=LOG_THROTTLE)
         return self._commands
 
     def _time_ref_ns(self) -> int:
