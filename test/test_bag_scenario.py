@@ -118,3 +118,14 @@ def test_simulate_hook_writes_a_bag(tmp_path, config, capsys):
     assert run_scenario_bag(args, config) == 0
     assert (tmp_path / 'run' / 'run.mcap').exists()
     assert 'samples' in capsys.readouterr().out
+
+
+def test_exponents_without_a_dot_are_numbers(tmp_path):
+    """``value: 3e-6`` and ``duration: 5e-1`` are numbers, as in the configuration files (they
+    were refused as 'expected a finite number': YAML 1.1 text)."""
+    path = tmp_path / 's.yaml'
+    path.write_text('duration: 5e-1\nrate: 2e2\npreload:\n  - {type: step, time: 1e-1, value: 3e-6}\n')
+    scenario = load_scenario(path)
+    assert (scenario.duration, scenario.rate) == (0.5, 200.0)
+    (profile,) = scenario.profiles.values()
+    np.testing.assert_array_equal(profile.evaluate(np.array([0.05, 0.2]), 2e-6), [2e-6, 3e-6])

@@ -177,3 +177,20 @@ def test_a_command_timeout_of_two_ticks_is_the_shortest() -> None:
         load_config(overrides=['input.command_timeout=0.00199'])
     with pytest.raises(ConfigError, match='0.02 s'):
         load_config(overrides=['input.command_timeout=0.01', 'node.publish_rate=100'])
+
+
+def test_exponents_without_a_dot_are_numbers_in_files(tmp_path: Path) -> None:
+    """``1e-6`` in a configuration or ROS 2 parameter file is the number, as rcl reads it for the
+    node (PyYAML alone reads YAML 1.1, where it is text, and the file was refused), ``3E+5``
+    and lists too; quoted, it stays text and is refused."""
+    plain = tmp_path / 'plain.yaml'
+    plain.write_text('preload:\n  delta1: 1e-6\nload:\n  force: -3E+2\nstiffness:\n  phases: [0, 25e-2, 0, 0.5]\n')
+    config = load_config(plain)
+    assert (config.preload.delta1, config.load.force, config.stiffness.phases) == (1e-6, -300.0, (0, 0.25, 0, 0.5))
+    ros = tmp_path / 'ros.yaml'
+    ros.write_text('/**:\n  ros__parameters:\n    preload:\n      delta1: 5e-7\n')
+    assert load_config(ros).preload.delta1 == 5e-7
+    quoted = tmp_path / 'quoted.yaml'
+    quoted.write_text('preload:\n  delta1: "1e-6"\n')
+    with pytest.raises(ConfigError, match='preload.delta1'):
+        load_config(quoted)

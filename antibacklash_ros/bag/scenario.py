@@ -41,6 +41,7 @@ import yaml
 from antibacklash_ros.bag.reader import Command, CommandKind
 from antibacklash_ros.bag.replay import accepts, layout_of
 from antibacklash_ros.bag.topics import Role
+from antibacklash_ros.config import safe_load_yaml
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -288,7 +289,7 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
+        data = safe_load_yaml(path.read_text(encoding='utf-8'))
     except OSError as err:
         raise ScenarioError(f'{path}: cannot read scenario ({err.strerror})') from None
     except yaml.YAMLError as err:

@@ -12,6 +12,7 @@ from antibacklash_ros.config.loader import (
     iter_fields,
     load_config,
     replace_fields,
+    safe_load_yaml,
     to_mapping,
 )
 from antibacklash_ros.config.schema import Config
@@ -28,5 +29,6 @@ __all__ = [
     'iter_fields',
     'load_config',
     'replace_fields',
+    'safe_load_yaml',
     'to_mapping',
 ]

@@ -8,6 +8,7 @@ that one file serves the command line, the bag replay and ``--params-file``.
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -139,6 +140,28 @@ def config_from_mapping(data: Mapping[str, Any] | None) -> Config:
     return config
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's floats: ``1e-6`` and ``3E+5`` are numbers (YAML 1.1,
+    which PyYAML follows, wants a dot and reads them as text), as rcl reads a ROS 2 parameter
+    file, so one file means the same to the node and to the command line."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
+    list('-+0123456789'),
+)
+
+
+def safe_load_yaml(text: str) -> Any:
+    """Read YAML text as :func:`yaml.safe_load` does, with ``1e-6`` a number (:class:`_Loader`).
+
+    Raises:
+        yaml.YAMLError: For text that is not valid YAML.
+    """
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """Split ``name=value`` and read the value as YAML (``1e-6``, ``true``, ``[0, 0.5]``).
 
@@ -149,7 +172,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not name.strip():
         raise ConfigError(f'--set {text!r}: expected FIELD=VALUE, e.g. stiffness.pinion_pinion.model=constant')
     try:
-        value = yaml.safe_load(raw)
+        value = safe_load_yaml(raw)
     except yaml.YAMLError as err:
         raise ConfigError(f'--set {text!r}: value is not valid YAML ({err})') from None
     if value is None:
@@ -184,7 +207,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     except OSError as err:
         raise ConfigError(f'{path}: cannot read configuration ({err.strerror})') from None
     try:
-        data = yaml.safe_load(text)
+        data = safe_load_yaml(text)
     except yaml.YAMLError as err:
         raise ConfigError(f'{path}: not valid YAML ({err})') from None
     data = _unwrap(data if data is not None else {})

@@ -54,7 +54,7 @@ from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64, Int8MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from antibacklash_ros.config import ConfigError, config_from_mapping, iter_fields, replace_fields
+from antibacklash_ros.config import ConfigError, config_from_mapping, iter_fields, replace_fields, safe_load_yaml
 from antibacklash_ros.config.fields import check_value
 from antibacklash_ros.config.schema import InputConfig, NodeConfig, PreloadConfig, TopicsConfig
 from antibacklash_ros.model.mechanisms.base import get_command
@@ -854,7 +854,7 @@ def _unknown(name: str, fields: dict[str, object]) -> str:
 def _yaml_value(raw: str) -> object:
     """A ``-p`` value as rcl reads it (YAML)."""
     try:
-        value = yaml.safe_load(raw)
+        value = safe_load_yaml(raw)
     except yaml.YAMLError:
         return raw
     return raw if value is None else value
