@@ -70,13 +70,21 @@ def test_stiffness_csv_and_plot(tmp_path: Path) -> None:
         ['min-preload', '--torque', 'lots'],
         ['min-preload', '--methods', 'guess'],
         ['stiffness', '--set', 'stiffness.rack_pinion.model=table'],
+        # values the other commands refuse were numbers here ('static nan', 'paper 0.0000'), and
+        # a negative comparison torque ran as the positive one
+        ['min-preload', '--torque', 'nan', '--methods', 'static,paper'],
+        ['min-preload', '--torque', '24,inf', '--methods', 'static'],
+        ['min-preload', '--torque', '5000', '--methods', 'static'],
+        ['compare', '--no-search', '--torque=-24'],
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
-    """Bad input ends with one error line on stderr and status 2."""
+    """Bad input ends with one error line on stderr and status 2, naming the option."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'error:' in err[0]
+    option = next((a for a in argv if a.startswith('--') and a not in ('--no-search', '--methods')), '')
+    assert option.split('=')[0] in err[0] or option in ('--set', '--config', '--preload'), err[0]
 
 
 @pytest.mark.parametrize('field', ['pinion.mass=1e-30', 'rack.mass=1e-30', 'pinion.module=1e-30'])
@@ -140,3 +148,92 @@ def test_progress_time_left_is_the_speed_since_the_first_report(monkeypatch: pyt
     assert lines == ['replaying:   1.0 %    10.0 s elapsed,    ... s left ',
                      'replaying:   2.0 %    11.0 s elapsed,   98.0 s left ',
                      'replaying: 100.0 %   109.0 s elapsed,    0.0 s left ']
+
+
+def _cli(*argv: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', 'antibacklash_ros.cli.main', *argv], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_two_runs_writing_one_csv_leave_one_whole_file(tmp_path: Path) -> None:
+    """Two simulations into the same --out at once: each writes its own partial file, so the
+    CSV is one run's, whole (every row, times increasing, one torque), and nothing else is left."""
+    out = tmp_path / 'same.csv'
+    runs = [_cli('simulate', '--duration', '0.2', '--torque', str(t), *CONSTANT, '--out', str(out)) for t in (10, 20)]
+    for run in runs:
+        _, err = run.communicate(timeout=300)
+        assert run.returncode == 0, err
+    table = np.loadtxt(out, delimiter=',', skiprows=1)
+    assert table.shape == (20001, 10)
+    assert np.all(np.diff(table[:, 0]) > 0)
+    te_end = table[-1, -1]
+    assert any(abs(te_end - (-t / (2 * R) * (1 / KP + 1 / KR))) < 0.05 * t / (2 * R) * (1 / KP + 1 / KR)
+               for t in (10, 20))  # the steady TE of one of the two torques
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['same.csv']
+
+
+@pytest.mark.parametrize('argv', [
+    ['stiffness', '--no-geometry', '--model', 'wave', '--cycles', '20000'],
+    ['simulate', '--duration', '5'],
+], ids=['stiffness', 'simulate'])
+def test_sigterm_while_writing_leaves_no_file(tmp_path: Path, argv: list[str]) -> None:
+    """SIGTERM once the output is being written: status 130, 'interrupted', neither the CSV
+    nor its partial file left (the stiffness CSV was cut mid-row, simulate left its partial)."""
+    import signal
+    import time
+
+    out = tmp_path / 'out.csv'
+    run = _cli(*argv, '--out', str(out))
+    deadline = time.monotonic() + 240
+    while not any(p.name.startswith('.out.csv.partial-') and p.stat().st_size > 0 for p in tmp_path.iterdir()):
+        assert run.poll() is None and time.monotonic() < deadline, run.communicate()
+        time.sleep(0.02)
+    run.send_signal(signal.SIGTERM)
+    _, err = run.communicate(timeout=60)
+    assert run.returncode == 130 and 'interrupted' in err and 'Traceback' not in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_min_preload_plot_joins_the_torques_in_order(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """Torques given as 24,-24,0: the static line runs -24, 0, 24 with its values (the closed
+    form is |T|-symmetric: a V), not in the order given."""
+    from antibacklash_ros.cli import plots
+
+    figures = []
+    monkeypatch.setattr(plots, 'save', lambda fig, path: figures.append(fig))
+    assert main(['min-preload', '--torque', '24,-24,0', '--methods', 'static', '--plot', str(tmp_path / 'p.png'),
+                 *CONSTANT]) == 0
+    (line,) = figures[0].axes[0].lines
+    x, y = line.get_xdata(), line.get_ydata()
+    np.testing.assert_array_equal(x, [-24.0, 0.0, 24.0])
+    assert y[1] == pytest.approx(0.0, abs=1e-9) and y[0] == pytest.approx(y[2]) and y[0] > 0
+
+
+@pytest.mark.parametrize(('argv', 'words'), [
+    (['simulate', '--plot', 'NAME'], ['--plot', 'NAME', 'extension', '.png']),
+    (['simulate', '--plot', '{tmp}'], ['--plot', 'is a directory']),
+    (['simulate', '--out', '{tmp}/no/such.csv'], ['--out', 'no such directory']),
+    (['simulate', '--out='], ['--out', 'empty']),
+    (['stiffness', '--plot', '{tmp}/f.nope'], ['--plot', 'extension']),
+    (['bag', 'compare', 'x', '--plot', '{tmp}/f'], ['--plot', 'extension']),
+    (['map', '--out', '{tmp}', '--vary', 'input.torque=0:1:2'], ['--out', 'is a directory']),
+])
+def test_output_paths_are_refused_before_any_work(argv: list[str], words: list[str], tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """An output that cannot be written as asked is refused when parsed (status 2, naming the
+    option), not after the run (a directory), nor written elsewhere (NAME.png for NAME)."""
+    argv = [a.replace('{tmp}', str(tmp_path)) for a in argv]
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert all(w in err for w in words), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_plot_is_written_in_the_format_of_its_extension(tmp_path: Path) -> None:
+    """--plot x.pdf is a PDF and x.svg an SVG, at exactly that name; no partial file left."""
+    for name, magic in (('x.pdf', b'%PDF'), ('x.svg', b'<?xml')):
+        assert main(['stiffness', '--cycles', '1', '--no-geometry', '--plot', str(tmp_path / name)]) == 0
+        assert (tmp_path / name).read_bytes().startswith(magic)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['x.pdf', 'x.svg']

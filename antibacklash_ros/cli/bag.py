@@ -7,12 +7,10 @@
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
 import os
-import signal
 import sys
 import tempfile
 from pathlib import Path
@@ -37,11 +35,17 @@ from antibacklash_ros.bag.topics import (
     parse_topic_override,
 )
 from antibacklash_ros.bag.writer import Storage
-from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
+from antibacklash_ros.cli.common import (
+    CliError,
+    Progress,
+    add_config_options,
+    config_from_args,
+    plot_file,
+    terminate_as_interrupt,
+)
 
 if TYPE_CHECKING:
     import argparse
-    from collections.abc import Iterator
 
     from antibacklash_ros.bag.compare import Comparison
     from antibacklash_ros.bag.reader import BagContents
@@ -113,23 +117,6 @@ def remove_stale_temporaries() -> None:
                 pass
 
 
-@contextlib.contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM ends the command as Ctrl-C does: partial bags and temporary directories are removed."""
-    def on_term(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def add_topic_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--namespace`` and ``--topic ROLE=NAME``."""
     parser.add_argument('--namespace', default='', metavar='NS',
@@ -199,7 +186,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     help='tolerances from the sensor model (sensor.*: encoder counts, rack scale, noise) '
                     'instead of the twin-against-twin defaults, for recordings of the machine')
     cp.add_argument('--json', action='store_true', help='print the report as JSON')
-    cp.add_argument('--plot', metavar='FILE.png', help='plot recorded against replayed')
+    cp.add_argument('--plot', type=plot_file, metavar='FILE.png', help='plot recorded against replayed')
     _add_replay_options(cp)
     add_topic_options(cp)
     add_config_options(cp)
@@ -253,7 +240,7 @@ def run_replay(args: argparse.Namespace) -> int:
         raise CliError("--out '': expected a bag directory name")
     out = Path(args.out) if args.out else source.with_name(f'{source.stem if source.is_file() else source.name}'
                                                             '_replay')
-    with _terminate_as_interrupt():
+    with terminate_as_interrupt():
         result = _replay(args, config, topics, args.bag, out, Storage(args.storage))
     s = result.summary
     what = 'inputs of the node applied at their steps' if s.timing == CommandTiming.APPLIED.value else \
@@ -292,7 +279,7 @@ def run_compare(args: argparse.Namespace) -> int:
                             mechanism=mechanism)
         check_mechanism(recorded, mechanism.kind.value)
         remove_stale_temporaries()
-        with _terminate_as_interrupt(), tempfile.TemporaryDirectory(
+        with terminate_as_interrupt(), tempfile.TemporaryDirectory(
                 prefix=f'{COMPARE_PREFIX}{os.getpid()}-') as tmp:
             if args.replayed:
                 replayed = read_bag(args.replayed, topics, COMPARED_ROLES, require=(Role.JOINT_STATES,),
@@ -341,7 +328,7 @@ def _compare_streamed(args: argparse.Namespace, config: Config, mechanism: objec
     try:
         topics = topics_from_args(args, config)
         remove_stale_temporaries()
-        with _terminate_as_interrupt(), tempfile.TemporaryDirectory(
+        with terminate_as_interrupt(), tempfile.TemporaryDirectory(
                 prefix=f'{COMPARE_PREFIX}{os.getpid()}-') as tmp:
             name = None
             if args.replayed:

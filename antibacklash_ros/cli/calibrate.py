@@ -18,7 +18,13 @@ from typing import TYPE_CHECKING
 from antibacklash_ros.bag.errors import BagError
 from antibacklash_ros.bag.replay import CommandTiming
 from antibacklash_ros.cli.bag import _origin, add_topic_options, topics_from_args
-from antibacklash_ros.cli.common import CliError, add_config_options, config_from_args, require_kind
+from antibacklash_ros.cli.common import (
+    CliError,
+    add_config_options,
+    atomic_output,
+    config_from_args,
+    require_kind,
+)
 from antibacklash_ros.config import dump_ros_parameters
 
 if TYPE_CHECKING:
@@ -84,9 +90,10 @@ def run(args: argparse.Namespace) -> int:
                       + ('' if e.identifiable else ' NOT IDENTIFIABLE: kept at the start'))
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text('\n'.join(header) + '\n' + dump_ros_parameters(result.config), encoding='utf-8')
     except OSError as err:
         raise CliError(f'{out}: cannot write ({err.strerror})') from None
+    with atomic_output(out) as tmp:
+        tmp.write_text('\n'.join(header) + '\n' + dump_ros_parameters(result.config), encoding='utf-8')
     print(result.report())
     print(f'calibrated configuration: {out}')
     return 0

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import signal
 import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from antibacklash_ros.config import ConfigError, load_config
 
 if TYPE_CHECKING:
     import argparse
+    from collections.abc import Iterator
 
     from antibacklash_ros.config import Config
 
@@ -138,5 +143,90 @@ class Progress:
             sys.stderr.flush()
 
 
-__all__ = ['CliError', 'ConfigError', 'Progress', 'TimeLeft', 'add_config_options', 'config_from_args', 'require_kind',
-           'set_preload']
+def partial_path(path: Path) -> Path:
+    """The file an output is written to before it is complete: ``.NAME.partial-PID`` beside it
+    (hidden, and of this process alone: two runs writing the same ``--out`` each write their own
+    and the last to finish leaves its whole file, never a mix of both)."""
+    return path.with_name(f'.{path.name}.partial-{os.getpid()}')
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path) -> Iterator[Path]:
+    """Write an output file whole or not at all: yields :func:`partial_path`, renamed to ``path``
+    when the block ends normally and removed when it does not (an error, Ctrl-C, SIGTERM under
+    :func:`terminate_as_interrupt`).
+
+    Raises:
+        CliError: When the file cannot be written or put in place (naming it).
+    """
+    path = Path(path)
+    tmp = partial_path(path)
+    try:
+        yield tmp
+        tmp.replace(path)
+    except OSError as err:
+        raise CliError(f'{path}: cannot write ({err.strerror or err})') from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM ends the command as Ctrl-C does: partial outputs and temporary directories are
+    removed on the way out."""
+    def on_term(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def output_file(text: str) -> str:
+    """``type=`` of an output file option: refused when parsed, before any work, when it is
+    empty, an existing directory, or in a directory that does not exist (it was found only after
+    the whole run, or taken as no output when empty).
+
+    Raises:
+        argparse.ArgumentTypeError: Saying which.
+    """
+    import argparse
+
+    if not text.strip():
+        raise argparse.ArgumentTypeError('empty file name')
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f'{text}: is a directory, not a file')
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f'{text}: no such directory {str(path.parent)!r}')
+    return text
+
+
+def plot_file(text: str) -> str:
+    """``type=`` of a ``--plot`` option: an :func:`output_file` whose extension names a format
+    matplotlib writes (without one it wrote ``NAME.png`` and said ``wrote NAME``).
+
+    Raises:
+        argparse.ArgumentTypeError: Saying which, with the formats.
+    """
+    import argparse
+
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    output_file(text)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if Path(text).suffix.lower().lstrip('.') not in formats:
+        raise argparse.ArgumentTypeError(f'{text}: the extension names the format, one of '
+                                         f'{", ".join("." + f for f in sorted(formats))}')
+    return text
+
+
+__all__ = ['CliError', 'ConfigError', 'Progress', 'TimeLeft', 'add_config_options', 'atomic_output',
+           'config_from_args', 'output_file', 'partial_path', 'plot_file', 'require_kind', 'set_preload',
+           'terminate_as_interrupt']

@@ -15,7 +15,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
+from antibacklash_ros.cli.common import (
+    CliError,
+    Progress,
+    add_config_options,
+    atomic_output,
+    config_from_args,
+    output_file,
+    plot_file,
+)
 
 if TYPE_CHECKING:
     import argparse
@@ -48,8 +56,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument('--ramp', type=float, default=0.005, metavar='S', help='torque ramps of the reversal [s]')
     parser.add_argument('--reverse-at', type=float, default=0.015, metavar='S', help='reversal starts [s]')
     parser.add_argument('--duration', type=float, default=0.03, metavar='S', help='reversal run [s]')
-    parser.add_argument('--out', metavar='FILE.csv', help='write the table as CSV (SI units)')
-    parser.add_argument('--plot', metavar='FILE.png', help='plot TE against time, every mechanism')
+    parser.add_argument('--out', type=output_file, metavar='FILE.csv', help='write the table as CSV (SI units)')
+    parser.add_argument('--plot', type=plot_file, metavar='FILE.png', help='plot TE against time, every mechanism')
     parser.set_defaults(func=run)
 
 
@@ -64,9 +72,11 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f'--kinds {args.kinds!r}: name at least one mechanism kind')
     if not 0 < args.tolerance < 1:
         raise CliError(f'--tolerance {args.tolerance!r}: expected a fraction in (0, 1)')
-    torque = abs(config.input.torque)
-    if torque == 0:
-        raise CliError('input.torque = 0: the comparison needs a torque to step and reverse')
+    torque = config.input.torque
+    if torque <= 0:
+        # the case steps to +T and reverses through -T: both directions are in it already
+        raise CliError(f'--torque (input.torque) = {torque:g}: the comparison steps to +T and reverses to -T, '
+                       'so it needs T > 0 (both directions are in it)')
     low = 0.5 * torque if args.low_spring_preload is None else args.low_spring_preload
     try:
         case = CompareCase(torque=torque, step_duration=args.step_duration, settle=args.settle, ramp=args.ramp,
@@ -151,14 +161,9 @@ def _columns(head: tuple[str, ...], rows: list[tuple[str, ...]]) -> list[str]:
 
 
 def _write_csv(path: Path, columns: tuple[str, ...], rows: list[list[object]]) -> None:
-    """Write the table to ``NAME.partial`` and rename it into place when complete."""
-    tmp = path.with_name(path.name + '.partial')
-    try:
-        with tmp.open('w', encoding='utf-8', newline='') as file:
-            writer = csv.writer(file)
-            writer.writerow(columns)
-            for row in rows:
-                writer.writerow([f'{v:.10g}' if isinstance(v, float) else v for v in row])
-        tmp.replace(path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """Write the table whole or not at all (:func:`~antibacklash_ros.cli.common.atomic_output`)."""
+    with atomic_output(path) as tmp, tmp.open('w', encoding='utf-8', newline='') as file:
+        writer = csv.writer(file)
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([f'{v:.10g}' if isinstance(v, float) else v for v in row])

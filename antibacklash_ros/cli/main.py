@@ -14,7 +14,7 @@ import warnings
 from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
-from antibacklash_ros.cli.common import CliError
+from antibacklash_ros.cli.common import CliError, terminate_as_interrupt
 from antibacklash_ros.config import ConfigError
 from antibacklash_ros.model.divergence import DivergedError
 
@@ -83,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        with one_line_warnings(args.command):
+        with terminate_as_interrupt(), one_line_warnings(args.command):
             return int(args.func(args) or 0)
     except (ConfigError, CliError, ValueError, OSError) as err:
         print(f'antibacklash {args.command}: error: {err}', file=sys.stderr)

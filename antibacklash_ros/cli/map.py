@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from antibacklash_ros.cli.common import CliError, TimeLeft, add_config_options, config_from_args
+from antibacklash_ros.cli.common import CliError, TimeLeft, add_config_options, config_from_args, output_file, plot_file
 from antibacklash_ros.config import ConfigError, to_mapping
 
 if TYPE_CHECKING:
@@ -72,8 +72,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     mc.add_argument('--preload', action='append', type=float, default=[], metavar='M',
                     help='preload delta1 [m] at which to give the probability of separation (default preload.delta1)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the Latin hypercube and the Monte Carlo')
-    parser.add_argument('--out', required=True, metavar='FILE', help='table: .parquet or .csv (journal: FILE.journal)')
-    parser.add_argument('--plot', metavar='FILE.png',
+    parser.add_argument('--out', required=True, type=output_file, metavar='FILE',
+                        help='table: .parquet or .csv (journal: FILE.journal)')
+    parser.add_argument('--plot', type=plot_file, metavar='FILE.png',
                         help='heat map over the first two axes (Monte Carlo: P(separation))')
     parser.add_argument('--scheduler', default=None, metavar='ADDRESS',
                         help='local (processes, the default), serial, dask (Dask configuration) or a Dask scheduler '

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from antibacklash_ros.cli.common import CliError, Progress, add_config_options, config_from_args
+from antibacklash_ros.cli.common import (
+    CliError,
+    Progress,
+    add_config_options,
+    atomic_output,
+    config_from_args,
+    output_file,
+    plot_file,
+)
 
 if TYPE_CHECKING:
     import argparse
@@ -55,8 +62,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument('--criterion', choices=('steady', 'step'), default='steady',
                         help='nonlinear: judge the steady state only, or the torque-step transient too')
     parser.add_argument('--tolerance', type=float, default=5e-9, metavar='M', help='bisection tolerance [m]')
-    parser.add_argument('--out', metavar='FILE.csv', help='write the table as CSV (SI units)')
-    parser.add_argument('--plot', metavar='FILE.png', help='plot minimum preload against torque')
+    parser.add_argument('--out', type=output_file, metavar='FILE.csv', help='write the table as CSV (SI units)')
+    parser.add_argument('--plot', type=plot_file, metavar='FILE.png', help='plot minimum preload against torque')
     parser.set_defaults(func=run)
 
 
@@ -68,6 +75,10 @@ def run(args: argparse.Namespace) -> int:
 
     config = config_from_args(args)
     torques = parse_values(args.torque, '--torque') if args.torque else np.array([config.input.torque])
+    from antibacklash_ros.config.schema import check_command
+
+    for torque in torques:  # the rule of every torque command: finite, within input.max_torque
+        check_command('torque', float(torque), config.input, '--torque')
     speeds = parse_values(args.speed, '--speed') if args.speed else np.array([config.initial.speed])
     methods = [m.strip() for m in args.methods.split(',') if m.strip()]
     unknown = sorted(set(methods) - set(METHODS))
@@ -105,8 +116,9 @@ def run(args: argparse.Namespace) -> int:
         print('  '.join(cells))
     print(f'(harmonics m = {curve.harmonics}; nonlinear criterion: {curve.criterion.value})')
     if args.out:
-        np.savetxt(Path(args.out), np.column_stack(list(columns.values())), delimiter=',',
-                   header=','.join(names), comments='', fmt='%.10g')
+        with atomic_output(args.out) as tmp:
+            np.savetxt(tmp, np.column_stack(list(columns.values())), delimiter=',',
+                       header=','.join(names), comments='', fmt='%.10g')
         print(f'wrote {args.out}')
     if args.plot:
         from antibacklash_ros.cli.plots import preload_curve
@@ -161,7 +173,8 @@ def _run_other_kind(args: argparse.Namespace, config, torques: np.ndarray, speed
         print('  '.join(f'{v * (1.0 if i < 2 else scale):16.4f}' for i, v in enumerate(row)))
     print(f'(nonlinear criterion: {args.criterion})')
     if args.out:
-        np.savetxt(Path(args.out), np.array(rows), delimiter=',', header=','.join(names), comments='', fmt='%.10g')
+        with atomic_output(args.out) as tmp:
+            np.savetxt(tmp, np.array(rows), delimiter=',', header=','.join(names), comments='', fmt='%.10g')
         print(f'wrote {args.out}')
     if args.plot:
         from antibacklash_ros.cli.plots import required_preload_curve

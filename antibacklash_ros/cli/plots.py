@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
-    from pathlib import Path
 
     from matplotlib.figure import Figure
 
@@ -32,11 +32,16 @@ def figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (8.0, 4.5))
 
 
 def save(fig: Figure, path: str | Path) -> None:
-    """Write a figure and release it."""
+    """Write a figure whole or not at all, in the format its extension names, and release it."""
     from matplotlib import pyplot as plt
 
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    from antibacklash_ros.cli.common import atomic_output
+
+    try:
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=120, format=Path(path).suffix.lstrip('.').lower() or None)
+    finally:
+        plt.close(fig)
 
 
 def te_tex(definition: str) -> str:
@@ -83,11 +88,13 @@ def preload_curve(curve: PreloadCurve, path: str | Path) -> None:
     ax = axes[0, 0]
     n_t, n_s = curve.shape
     torque = curve.torque.reshape(curve.shape)[:, 0]
+    order = np.argsort(torque, kind='stable')  # a line through the torques in order, whatever order given
+    torque = torque[order]
     for name in ('static', 'paper', 'harmonic', 'nonlinear'):
         values = getattr(curve, name)
         if values is None:
             continue
-        values = values.reshape(curve.shape)
+        values = values.reshape(curve.shape)[order]
         for j in range(n_s):
             rpm = curve.speed.reshape(curve.shape)[0, j] * 60 / (2 * np.pi)
             suffix = f', {rpm:.0f} rpm' if n_s > 1 else ''

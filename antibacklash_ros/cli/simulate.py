@@ -13,6 +13,9 @@ from antibacklash_ros.cli.common import (
     Progress,
     add_config_options,
     config_from_args,
+    output_file,
+    partial_path,
+    plot_file,
     set_preload,
 )
 from antibacklash_ros.model.simulator import Simulator, Trajectory
@@ -43,8 +46,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument('--rise-time', type=float, metavar='S',
                         help='ramp the torque over S seconds (input.torque_rise_time; 0 = step)')
     parser.add_argument('--interval', type=float, metavar='S', help='output interval [s] (simulation.output_interval)')
-    parser.add_argument('--out', metavar='FILE.csv', help='CSV file to write (default: a summary only)')
-    parser.add_argument('--plot', metavar='FILE.png', help='plot the transmission errors against time')
+    parser.add_argument('--out', type=output_file, metavar='FILE.csv',
+                        help='CSV file to write (default: a summary only)')
+    parser.add_argument('--plot', type=plot_file, metavar='FILE.png', help='plot the transmission errors against time')
     from antibacklash_ros.cli.bag import add_scenario_options
 
     add_scenario_options(parser)
@@ -142,11 +146,12 @@ def _torque_profile(args: argparse.Namespace, config):
 
 
 class _CsvStream:
-    """CSV written chunk by chunk to ``NAME.partial``; renamed to ``NAME`` only when complete."""
+    """CSV written chunk by chunk to ``.NAME.partial-PID`` (:func:`~antibacklash_ros.cli.common.partial_path`);
+    renamed to ``NAME`` only when complete."""
 
     def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
         self.path = path
-        self.tmp = path.with_name(path.name + '.partial')
+        self.tmp = partial_path(path)
         self.file = self.tmp.open('w', encoding='utf-8')
         self.file.write(','.join(columns) + '\n')
 

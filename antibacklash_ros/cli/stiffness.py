@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from antibacklash_ros.cli.common import add_config_options, config_from_args
+from antibacklash_ros.cli.common import add_config_options, atomic_output, config_from_args, output_file, plot_file
 
 if TYPE_CHECKING:
     import argparse
@@ -63,8 +63,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_config_options(parser)
     parser.add_argument('--cycles', type=int, default=2, help='mesh cycles to write and plot (default 2)')
     parser.add_argument('--samples', type=int, default=360, help='samples per cycle in the CSV (default 360)')
-    parser.add_argument('--out', metavar='FILE.csv', help='CSV: roll_angle [rad], fraction, stiffness [N/m]')
-    parser.add_argument('--plot', metavar='FILE.png', help='plot stiffness against roll angle')
+    parser.add_argument('--out', type=output_file, metavar='FILE.csv',
+                        help='CSV: roll_angle [rad], fraction, stiffness [N/m]')
+    parser.add_argument('--plot', type=plot_file, metavar='FILE.png', help='plot stiffness against roll angle')
     parser.add_argument('--no-geometry', action='store_true', help='skip the geometry and ISO estimates')
     parser.add_argument('--model', choices=('constant', 'wave', 'table', 'geometry', 'fe'),
                         help='stiffness model of both meshes; fe solves the finite elements and caches them')
@@ -184,8 +185,9 @@ def run(args: argparse.Namespace) -> int:
         for kind, r in fe.items():
             columns[f'k_{kind}_fe'] = r.cycle.stiffness_at(fraction % 1.0)
         path = Path(args.out)
-        np.savetxt(path, np.column_stack(list(columns.values())), delimiter=',',
-                   header=','.join(columns), comments='', fmt='%.10g')
+        with atomic_output(path) as tmp:
+            np.savetxt(tmp, np.column_stack(list(columns.values())), delimiter=',',
+                       header=','.join(columns), comments='', fmt='%.10g')
         print(f'wrote {path}')
     if args.plot:
         _plot(args.plot, config, roll, curves, geometry, args.cycles, fe)
