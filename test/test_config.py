@@ -194,3 +194,23 @@ def test_exponents_without_a_dot_are_numbers_in_files(tmp_path: Path) -> None:
     quoted.write_text('preload:\n  delta1: "1e-6"\n')
     with pytest.raises(ConfigError, match='preload.delta1'):
         load_config(quoted)
+
+
+def test_a_parameter_file_gives_the_twin_its_sections(tmp_path: Path) -> None:
+    """As rcl does for the node: every section for the twin (/**, its name, in a namespace or
+    /ns/*), merged in file order with the later winning; other nodes' sections ignored; rclpy's
+    own use_sim_time skipped (such files were refused: '/**: unknown field'); a file with no
+    section for the twin refused, naming its sections (one for /other_node was applied)."""
+    path = tmp_path / 'params.yaml'
+    path.write_text(
+        '/**:\n  ros__parameters:\n    use_sim_time: true\n    input:\n      torque: 10.0\n    pinion.mass: 0.3\n'
+        'robot_state_publisher:\n  ros__parameters:\n    publish_frequency: 30.0\n'
+        '/axis2/antibacklash_twin:\n  ros__parameters:\n    input.torque: 12.0\n    preload: {delta1: 3.0e-6}\n'
+        '/axis2/*:\n  ros__parameters:\n    input: {max_torque: 500.0}\n')
+    config = load_config(path)
+    assert (config.input.torque, config.pinion.mass, config.preload.delta1, config.input.max_torque) == \
+        (12.0, 0.3, 3e-6, 500.0)
+    other = tmp_path / 'other.yaml'
+    other.write_text('/other_node:\n  ros__parameters:\n    input:\n      torque: 10.0\n')
+    with pytest.raises(ConfigError, match=r'other.yaml: .*no section for antibacklash_twin.*/other_node'):
+        load_config(other)

@@ -97,13 +97,48 @@ def _build(defaults: Any, data: Mapping[str, Any], prefix: str) -> Any:
     return dataclasses.replace(defaults, **kwargs)
 
 
+NODE_NAME = 'antibacklash_twin'
+"""The twin node's name: the sections of a ROS 2 parameter file that are its own."""
+
+ROS_OWN_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
+"""Parameters rclpy declares on every node: taken by the node, no concern of the model (a
+parameter file read as a configuration skips them); everything else is a configuration field."""
+
+
+def _is_parameter_file(data: Any) -> bool:
+    return isinstance(data, dict) and bool(data) and all(
+        isinstance(v, dict) and set(v) == {'ros__parameters'} for v in data.values())
+
+
+def _for_the_twin(section: str) -> bool:
+    """A parameter-file section that rcl applies to the twin (any namespace): ``/**``,
+    ``/**/antibacklash_twin``, ``antibacklash_twin``, ``/ns/antibacklash_twin``, ``/ns/*``."""
+    last = str(section).rstrip('/').rsplit('/', 1)[-1]
+    return last in (NODE_NAME, '*', '**')
+
+
 def _unwrap(data: Any) -> Any:
-    """Strip a ROS 2 parameter-file wrapper ``{node: {ros__parameters: ...}}``."""
-    if isinstance(data, dict) and len(data) == 1:
-        (inner,) = data.values()
-        if isinstance(inner, dict) and set(inner) == {'ros__parameters'}:
-            return inner['ros__parameters']
-    return data
+    """The parameters of a ROS 2 parameter file ``{node: {ros__parameters: ...}, ...}`` as rcl
+    gives them to the twin: the sections for it (:func:`_for_the_twin`) merged in file order,
+    the later winning; those of other nodes ignored; rclpy's own parameters dropped. Any other
+    mapping is returned as it is.
+
+    Raises:
+        ConfigError: For a parameter file with no section for the twin.
+    """
+    if not _is_parameter_file(data):
+        return data
+    sections = [name for name in data if _for_the_twin(name)]
+    if not sections:
+        raise ConfigError(f'a ROS 2 parameter file with no section for {NODE_NAME} (it has '
+                          f'{", ".join(map(str, data))}; use /** or {NODE_NAME})')
+    out: dict[str, Any] = {}
+    for name in sections:
+        params = data[name]['ros__parameters'] or {}
+        if not isinstance(params, dict):
+            raise ConfigError(f'{name}: ros__parameters must be a mapping')
+        out = _merge(out, _nest({k: v for k, v in params.items() if k not in ROS_OWN_PARAMETERS}))
+    return out
 
 
 def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
@@ -210,7 +245,10 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
         data = safe_load_yaml(text)
     except yaml.YAMLError as err:
         raise ConfigError(f'{path}: not valid YAML ({err})') from None
-    data = _unwrap(data if data is not None else {})
+    try:
+        data = _unwrap(data if data is not None else {})
+    except ConfigError as err:
+        raise ConfigError(f'{path}: {err}') from None
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected a mapping of sections at the top level')
     base = path.parent
