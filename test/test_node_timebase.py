@@ -11,6 +11,7 @@ R omega0 times the simulated time since the last reset, to within the mesh defle
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import pytest
@@ -58,7 +59,7 @@ def start(tmp_path, ns: str, *args: str):
 
 @pytest.fixture(scope='module')
 def paced(tmp_path_factory):
-    proc, probe, rec, arrivals = start(tmp_path_factory.mktemp('paced'), NS)
+    proc, probe, rec, arrivals = start(tmp_path_factory.mktemp('paced'), NS, '-p', 'node.status_period:=0.1')
     yield proc, probe, rec, arrivals
     probe.close()
     assert proc.stop() == 0, proc.log()
@@ -125,8 +126,12 @@ def test_applied_commands_follow_the_inputs(paced):
     assert by_stamp(rec['joints'].messages)[ns(msg.header.stamp)].effort[0] == 7.5
 
 
+def _status_times(log: str) -> list[float]:
+    return [float(t) for t in re.findall(r'\bt=([0-9.]+) s rtf=', log)]
+
+
 def test_reset_is_marked_and_simulated_time_goes_on(paced):
-    _, probe, rec, _ = paced
+    proc, probe, rec, _ = paced
     count = rec['sim_time'].count
     assert probe.spin_until(lambda: rec['sim_time'].count > count + 5, 10.0)
     assert probe.call(Trigger, f'{NODE}/reset', Trigger.Request()).success
@@ -145,6 +150,11 @@ def test_reset_is_marked_and_simulated_time_goes_on(paced):
     assert x == pytest.approx(V0 * (after - before) * 1e-9, abs=1e-5)
     later = [m for m in rec['applied'].messages if ns(m.header.stamp) > stamp]
     assert all(m.header.frame_id == '' for m in later)
+    # the status line's simulated time goes on too (it restarted at 0 with the simulator's)
+    lines = len(_status_times(proc.log()))
+    assert probe.spin_until(lambda: len(_status_times(proc.log())) > lines + 2, 10.0), proc.log()
+    times = _status_times(proc.log())
+    assert times == sorted(times) and times[-1] > after * 1e-9 - 0.01, times
 
 
 def test_with_publish_clock_the_stamps_are_the_simulated_time(tmp_path):

@@ -146,7 +146,8 @@ class OutputMessages:
 
 
 def status_line(snap: Snapshot, real_time_factor: float, paused: bool = False,
-                layout: NodeLayout | None = None, preload: float | None = None) -> str:
+                layout: NodeLayout | None = None, preload: float | None = None,
+                sim_time: float | None = None) -> str:
     """Return the periodic one-line status.
 
     Args:
@@ -155,6 +156,8 @@ def status_line(snap: Snapshot, real_time_factor: float, paused: bool = False,
         paused: The simulation is paused.
         layout: The mechanism's layout (three pinions if None).
         preload: Value of its preload channel (``snap.delta1`` if None).
+        sim_time: Simulated time shown [s] (``snap.time`` if None): the node's, which goes on
+            across resets as ``sim_time`` does, where the simulator's starts again at 0.
 
     Returns:
         E.g. ``t=1.250 s rtf=1.00 T=24 N*m delta1=2.000 um DTE=-1.920 um contact 12+ 13+ 24+ 34+``
@@ -171,7 +174,8 @@ def status_line(snap: Snapshot, real_time_factor: float, paused: bool = False,
         preload_text = f'{layout.preload.name.value}={value * 1e6:.3f} um '
     else:
         preload_text = f'{layout.preload.name.value}={value:g} {layout.preload.unit} '
+    t = snap.time if sim_time is None else sim_time
     return (
-        f't={snap.time:.3f} s rtf={real_time_factor:.2f}{state} T={snap.torque:g} N*m '
+        f't={t:.3f} s rtf={real_time_factor:.2f}{state} T={snap.torque:g} N*m '
         f'{preload_text}DTE={snap.te * 1e6:.3f} um contact {contact}'
     )
