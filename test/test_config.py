@@ -42,6 +42,7 @@ def test_plain_mapping_and_parameter_file_are_the_same() -> None:
         ('travel.minimum=0.2', ['travel.minimum', 'travel.maximum']),
         ('load.coulomb=1e6', ['load.coulomb', 'load.coulomb_velocity', 'too stiff']),
         ('input.command_timeout=1e-9', ['input.command_timeout', 'two ticks', '0.002 s']),
+        ('node.real_time_factor=100', ['node.real_time_factor', 'node.max_backlog = 0.05 s', '0.2 s']),
     ],
 )
 def test_bad_values_are_rejected_naming_field_value_and_range(override: str, words: list[str]) -> None:
@@ -214,3 +215,14 @@ def test_a_parameter_file_gives_the_twin_its_sections(tmp_path: Path) -> None:
     other.write_text('/other_node:\n  ros__parameters:\n    input:\n      torque: 10.0\n')
     with pytest.raises(ConfigError, match=r'other.yaml: .*no section for antibacklash_twin.*/other_node'):
         load_config(other)
+
+
+def test_a_real_time_factor_needs_a_backlog_of_two_ticks() -> None:
+    """At 1 kHz and the default node.max_backlog 0.05 s: 25 is the most (two ticks of 0.025 s),
+    0 (as fast as possible) always; a larger backlog or a faster rate (shorter ticks) allows more."""
+    assert load_config(overrides=['node.real_time_factor=25']).node.real_time_factor == 25.0
+    assert load_config(overrides=['node.real_time_factor=0']).node.real_time_factor == 0.0
+    with pytest.raises(ConfigError, match='every tick is an overrun'):
+        load_config(overrides=['node.real_time_factor=25.5'])
+    assert load_config(overrides=['node.real_time_factor=100', 'node.max_backlog=0.2']).node.max_backlog == 0.2
+    assert load_config(overrides=['node.real_time_factor=100', 'node.publish_rate=4000']).node.publish_rate == 4000

@@ -188,3 +188,21 @@ def test_every_field_has_a_descriptor_with_its_unit_and_range():
 def test_coercion_of_parameter_values(name, raw, expected):
     value = coerce(field_info(name), raw)
     assert value == expected and type(value) is type(expected)
+
+
+def test_the_diagnostics_warn_of_slow_or_thin_windows() -> None:
+    """A window that kept up says nothing; one behind in simulated time says its real-time
+    factor; one whose ticks thinned to a third (each integrating the time it took: the real-time
+    factor held, and it was reported OK) or stalled in one tick says its tick rate; at real-time
+    factor 0 (as fast as possible) neither applies."""
+    from antibacklash_ros.node.pacing import PacingWindow, pacing_notes
+
+    def window(ticks: int, wall: float, sim: float) -> PacingWindow:
+        return PacingWindow(ticks, wall, sim, sim / wall, wall / max(ticks, 1), 0.0, wall, 0, 0.0, wall)
+
+    assert pacing_notes(window(1000, 1.0, 1.0), 1.0, 1000.0) == []
+    assert pacing_notes(window(990, 1.0, 0.5), 1.0, 1000.0) == ['real-time factor 0.50 of 1']
+    assert pacing_notes(window(336, 1.0, 1.0), 1.0, 1000.0) == ['336 ticks/s of node.publish_rate 1000 Hz']
+    assert pacing_notes(window(1, 3.0, 3.0), 1.0, 1000.0) == ['0 ticks/s of node.publish_rate 1000 Hz']
+    assert pacing_notes(window(600, 1.0, 1.0), 1.0, 1000.0) == []  # above half the rate: load, not a fault
+    assert pacing_notes(window(10, 1.0, 0.1), 0.0, 1000.0) == []

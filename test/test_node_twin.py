@@ -262,3 +262,20 @@ def test_a_burst_of_reset_calls_is_answered(twin):
         probe.node.destroy_client(client)
     count = rec['joints'].count
     assert probe.spin_until(lambda: rec['joints'].count > count + 5, 10.0)  # and it runs on
+
+
+def test_a_bound_below_the_command_in_force_is_refused(twin):
+    """input.max_torque 25 while 30 N m from /torque holds: refused, naming the command in
+    force (it was taken and the 30 went on); once the command is inside, the same bound is taken."""
+    _, probe, rec = twin
+    probe.publish(Float64, '/torque', Float64(data=30.0), until=lambda: rec['joints'].last.effort[0] == 30.0)
+    (result,) = probe.set_parameters(NODE, input__max_torque=25.0)
+    assert not result.successful and 'torque in force, 30' in result.reason, result.reason
+    assert probe.get_parameter(NODE, 'input.max_torque') == 1000.0
+    probe.publish(Float64, '/torque', Float64(data=10.0), until=lambda: rec['joints'].last.effort[0] == 10.0)
+    try:
+        (result,) = probe.set_parameters(NODE, input__max_torque=25.0)
+        assert result.successful, result.reason
+    finally:
+        (result,) = probe.set_parameters(NODE, input__max_torque=1000.0)
+        assert result.successful, result.reason

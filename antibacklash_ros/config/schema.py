@@ -622,6 +622,16 @@ def check_consistency(config: Config) -> None:
             f'node.status_period = {config.node.status_period:g} s: 0 (off) or at least '
             f'{MIN_STATUS_PERIOD:g} s (one log line per period)'
         )
+    node = config.node
+    owed = node.real_time_factor / node.publish_rate  # simulated time a tick integrates [s]
+    if 2.0 * owed > node.max_backlog:
+        # a tick caps what it integrates at max_backlog and counts an overrun: below one tick's
+        # due every tick is one (RTF 100 at 1 kHz: 50 achieved, an overrun a tick)
+        raise ConfigError(
+            f'node.real_time_factor = {node.real_time_factor:g} at node.publish_rate = {node.publish_rate:g} Hz '
+            f'is {owed:g} s of simulated time a tick: node.max_backlog = {node.max_backlog:g} s must hold two '
+            f'ticks ({2.0 * owed:g} s), else every tick is an overrun (raise it, or lower the factor)'
+        )
     timeout, tick = config.input.command_timeout, 1.0 / config.node.publish_rate
     if 0.0 < timeout < 2.0 * tick:
         # A command starts a tick at once and the next tick starts a period later: a shorter

@@ -67,6 +67,38 @@ class PacingWindow:
     busy: float
 
 
+MIN_ACHIEVED_RATIO = 0.9
+"""A window whose real-time factor is below this share of the requested one is slow."""
+
+MIN_TICK_RATIO = 0.5
+"""A window whose ticks (and outputs) fall below this share of the tick rate is thin: a tick
+that takes longer than its period integrates the time it took, so the real-time factor holds
+while the outputs thin out (336 of 1000 a second were reported OK)."""
+
+
+def pacing_notes(window: PacingWindow, real_time_factor: float, tick_rate: float) -> list[str]:
+    """What the diagnostics say of a window's pacing (nothing when it kept up).
+
+    Args:
+        window: The window.
+        real_time_factor: Requested (0: as fast as possible, no rate to keep).
+        tick_rate: Requested ticks per second (``node.publish_rate``) [Hz].
+
+    >>> w = PacingWindow(336, 1.0, 1.0, 1.0, 0.003, 0.0, 0.004, 0, 0.0, 0.99)
+    >>> pacing_notes(w, 1.0, 1000.0)
+    ['336 ticks/s of node.publish_rate 1000 Hz']
+    """
+    notes = []
+    if real_time_factor <= 0:
+        return notes
+    if window.ticks > 1 and window.real_time_factor < MIN_ACHIEVED_RATIO * real_time_factor:
+        notes.append(f'real-time factor {window.real_time_factor:.2f} of {real_time_factor:g}')
+    rate = window.ticks / window.wall_time if window.wall_time > 0 else 0.0
+    if window.wall_time > 0 and rate < MIN_TICK_RATIO * tick_rate:
+        notes.append(f'{rate:.0f} ticks/s of node.publish_rate {tick_rate:g} Hz')
+    return notes
+
+
 class Pacer:
     """Turns steady-clock ticks into simulated durations.
 

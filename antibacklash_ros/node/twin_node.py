@@ -56,6 +56,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from antibacklash_ros.config import ConfigError, config_from_mapping, iter_fields, replace_fields, safe_load_yaml
 from antibacklash_ros.config.fields import check_value
+from antibacklash_ros.config.loader import NODE_NAME, ROS_OWN_PARAMETERS
 from antibacklash_ros.config.schema import InputConfig, NodeConfig, PreloadConfig, TopicsConfig
 from antibacklash_ros.model.mechanisms.base import get_command
 from antibacklash_ros.model.mechanisms.registry import build_mechanism
@@ -76,7 +77,7 @@ from antibacklash_ros.node.commands import (
 )
 from antibacklash_ros.node.layout import URDF_KIND, NodeLayout, urdf_joint_names
 from antibacklash_ros.node.messages import OutputMessages, stamp, status_line
-from antibacklash_ros.node.pacing import Pacer
+from antibacklash_ros.node.pacing import Pacer, pacing_notes
 from antibacklash_ros.node.parameters import coerce, coerce_parameter, descriptor, from_ros, to_ros
 from antibacklash_ros.node.qos import APPLIED_QOS, COMMAND_QOS, OUTPUT_QOS, SERVICE_QOS
 
@@ -88,15 +89,9 @@ if TYPE_CHECKING:
     from antibacklash_ros.config import Config
     from antibacklash_ros.model.simulator import Snapshot
 
-NODE_NAME = 'antibacklash_twin'
-ROS_OWN_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
-"""Parameters rclpy declares itself; everything else must be a configuration field."""
 
 WARM_UP = 1e-3
 """Simulated time [s] integrated (and then reset) at start-up to compile the integrator."""
-
-MIN_ACHIEVED_RATIO = 0.9
-"""Achieved / requested real-time factor below which diagnostics warn."""
 
 DISCOVERY_WAIT = 0.5
 """Least time [s] after the node is created before it looks for a namesake in the graph."""
@@ -373,10 +368,37 @@ class AntibacklashTwin(Node):
         changes = self._changes(params)
         if changes:
             try:
-                replace_fields(self._config, changes)
-            except ConfigError as err:
+                config = replace_fields(self._config, changes)
+                self._check_commands_in_force(config, changes)
+            except (ConfigError, CommandError) as err:
                 return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
+
+    def _check_commands_in_force(self, config: Config, changes: dict[str, object]) -> None:
+        """New command bounds must hold the commands in force, not only the parameters' ones
+        (``input.max_torque`` 25 was taken while a 30 N m command from /torque went on).
+
+        Raises:
+            CommandError: Naming the bound, the command in force and what to do.
+        """
+        bounds = {'input.max_torque', 'input.max_rack_force', 'input.max_preload'}
+        if not bounds & set(changes):
+            return
+        limits, commands, layout = CommandLimits.from_config(config), self._commands, self._layout
+        checks = [('torque', 'input.torque', 'N*m', lambda v: check_torque(v, limits)),
+                  ('rack force', 'load.force', 'N', lambda v: check_rack_force(v, limits))]
+        if layout.preload is not None:
+            checks.append(('preload', layout.preload.config_field, layout.preload.unit,
+                           lambda v: check_preload_command(layout.preload, v, limits)))
+        for (what, field, unit, check), value in zip(
+                checks, (commands.torque, commands.rack_force, commands.preload), strict=False):
+            if field in changes:
+                continue  # set by the same call: the parameter's own rule holds it
+            try:
+                check(value)
+            except CommandError as err:
+                raise CommandError(f'{", ".join(sorted(bounds & set(changes)))}: the {what} in force, {value:g} '
+                                   f'{unit}, is outside it ({err}); command one inside first') from None
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         """Post-set: apply accepted changes between two ticks."""
@@ -747,7 +769,7 @@ class AntibacklashTwin(Node):
         self._status_mark = (now, sim_now)
         state = 'DIVERGED ' if self._diverged_reason else ''
         self.get_logger().info(state + status_line(self._sim.snapshot(), rtf, self._paused, self._layout,
-                                                   self._preload_now()))
+                                                   self._preload_now(), sim_now * 1e-9))
 
     def _preload_now(self) -> float:
         """The simulator's current value of the preload channel (0 for a kind without one)."""
@@ -769,9 +791,7 @@ class AntibacklashTwin(Node):
         elif self._paused:
             notes.append('paused')
         else:
-            slow = target > 0 and window.real_time_factor < MIN_ACHIEVED_RATIO * target
-            if slow and window.ticks > 1:
-                notes.append(f'real-time factor {window.real_time_factor:.2f} of {target:g}')
+            notes.extend(pacing_notes(window, target, self._config.node.publish_rate))
             if window.overruns:
                 notes.append(f'{window.overruns} overruns')
             if separated:
