@@ -237,3 +237,17 @@ def test_a_plot_is_written_in_the_format_of_its_extension(tmp_path: Path) -> Non
         assert main(['stiffness', '--cycles', '1', '--no-geometry', '--plot', str(tmp_path / name)]) == 0
         assert (tmp_path / name).read_bytes().startswith(magic)
     assert sorted(p.name for p in tmp_path.iterdir()) == ['x.pdf', 'x.svg']
+
+
+def test_a_runaway_rack_stops_where_the_step_no_longer_resolves_its_meshes(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """External load mode with no load: 24 N m accelerates the rack without bound (about 1000
+    m/s^2). Past half a mesh cycle a step, 0.5 p / h = 314 m/s for the 6.28 mm pitch at 10 us,
+    the stiffness aliases and contact states come out wrong (at 1500 m/s: a DTE of -520 um and
+    then a non-finite state): one line naming the speed, status 2."""
+    status = main(['simulate', '--set', 'load.mode=external', '--set', 'initial.speed=0', '--duration', '1'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and 'mesh cycles a step' in err[0], err
+    speed = float(err[0].split('runs at ')[1].split(' m/s')[0])
+    assert 0.5 * np.pi * 0.002 / 1e-5 < speed < 2 * 0.5 * np.pi * 0.002 / 1e-5
+    assert 'masses' not in err[0]  # not the hint of a step too long for the modes

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from antibacklash_ros.cli.common import CliError, terminate_as_interrupt
 from antibacklash_ros.config import ConfigError
-from antibacklash_ros.model.divergence import DivergedError
+from antibacklash_ros.model.divergence import DivergedError, SpeedLimitError
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
@@ -86,6 +86,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         with terminate_as_interrupt(), one_line_warnings(args.command):
             return int(args.func(args) or 0)
     except (ConfigError, CliError, ValueError, OSError) as err:
+        print(f'antibacklash {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except SpeedLimitError as err:
         print(f'antibacklash {args.command}: error: {err}', file=sys.stderr)
         return 2
     except DivergedError as err:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from antibacklash_ros.model import instant, kernel, specialize
-from antibacklash_ros.model.divergence import DivergedError
+from antibacklash_ros.model.divergence import MAX_CYCLES_PER_STEP, DivergedError, SpeedLimitError
 from antibacklash_ros.model.mechanism import Mechanism
 from antibacklash_ros.model.packed import Packed, contact_code, contact_of_code, pack
 from antibacklash_ros.model.stiffness import PeriodicSpline
@@ -824,6 +824,15 @@ class Simulator:
             if status == kernel.STATUS_DIVERGED:
                 self.diverged = True
                 raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
+            cycles = abs(float(self.y[self._bodies:] @ self._rigid_weights)) / self._pitch * self.time_step
+            if cycles > MAX_CYCLES_PER_STEP:
+                # e.g. an external load that does not hold the torque: the rack runs away
+                self.diverged = True
+                raise SpeedLimitError(
+                    f'at t = {self.time:.9g} s the rack runs at '
+                    f'{float(self.y[self._bodies:] @ self._rigid_weights):.4g} m/s, {cycles:.3g} mesh cycles a '
+                    f'step of integrator.time_step = {self.time_step:g} s: beyond the {MAX_CYCLES_PER_STEP:g} '
+                    f'the step resolves (the mesh stiffness aliases)')
             if status == kernel.STATUS_NEED_TABLE:
                 tables.add(int(need[0]))
         if self.prefetch_tables and n > 0:
