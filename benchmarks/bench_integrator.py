@@ -33,6 +33,15 @@ from antibacklash_ros.model.reference import reference_solution  # noqa: E402
 from antibacklash_ros.model.simulator import Simulator  # noqa: E402
 
 
+RESTING = {
+    'resting on the flanks, T 0, delta1 0': (['input.torque=0', 'preload.delta1=0'], None),
+    'resting on the flanks, T 0, delta1 1 nm': (['input.torque=0', 'preload.delta1=1e-9'], None),
+}
+"""Regimes a user reaches idle (no torque: a start, a command timeout) that change no contact,
+so the accuracy tests' regimes leave them out: every gap rests on its boundary to rounding, where
+the DOP853 reference chatters without end; their error is against the rest they stay in (TE 0)."""
+
+
 def make(overrides: list[str]) -> Simulator:
     """A simulator of a regime."""
     return Simulator.from_config(load_config(overrides=overrides))
@@ -81,6 +90,12 @@ def accuracy(overrides: list[str], kind: str | None, duration: float) -> tuple[f
     return float(np.abs(traj.te - ref.te).max()), worst, len(ref.events)
 
 
+def resting_error(overrides: list[str], duration: float) -> tuple[float, float, int]:
+    """Max |TE| [m] of a regime at rest on its boundaries (exact: 0), no event time, no event."""
+    sim = make(overrides)
+    return float(np.abs(sim.run(duration, sim.time_step).te).max()), 0.0, 0
+
+
 def rk45_speedup(rtf_default: float, err_default: float, duration: float) -> str:
     """RK45 on the paper's case at the loosest rtol at least as accurate as the default."""
     sim = make([])
@@ -112,11 +127,14 @@ def main() -> None:
           'worst event dt [ns] |')
     print('|---|---|---|---|---|')
     first = None
-    for name, (overrides, kind) in REGIMES.items():
+    for name, (overrides, kind) in {**REGIMES, **RESTING}.items():
         if args.regime and name not in args.regime:
             continue
         rtf, c = speed(overrides, kind, duration)
-        err, worst, n_ref = accuracy(overrides, kind, args.accuracy_duration)
+        if name in RESTING:  # against the rest it stays in (TE 0): the reference chatters on the boundaries
+            err, worst, n_ref = resting_error(overrides, args.accuracy_duration)
+        else:
+            err, worst, n_ref = accuracy(overrides, kind, args.accuracy_duration)
         if name == 'paper, step transient':
             first = (rtf, err)
         steps = f"{c['fast']} / {c['walked']} / {c['band']}, {c['events']}"

@@ -55,6 +55,8 @@ REGIME_CASES = {
     'regime: external load, viscous and Coulomb': ('-p', 'load.mode:=external', '-p', 'initial.speed:=0.0',
                                                    '-p', 'load.force:=-900.0', '-p', 'load.viscous:=50.0',
                                                    '-p', 'load.coulomb:=50.0'),
+    'regime: resting, T 0, delta1 0': ('-p', 'input.torque:=0.0', '-p', 'preload.delta1:=0.0'),
+    'regime: resting, T 0, delta1 10 nm': ('-p', 'input.torque:=0.0', '-p', 'preload.delta1:=1.0e-8'),
 }
 """The regimes of benchmarks/bench_integrator.py (test/test_model_regimes.py) in the node, at real time
 (``--regimes``). ``reversal``: this process publishes +-24 N m on /torque, reversing every 1.5 ms."""

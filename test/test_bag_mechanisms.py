@@ -139,12 +139,33 @@ def test_a_bag_of_another_kind_is_refused_in_one_line(bags, kind, other, tmp_pat
     assert not (tmp_path / 'x').exists()
 
 
+def _without_the_key(source: Path, target: Path) -> Path:
+    """The bag copied by rosbags' own writer, which writes no ``custom_data`` (the key's absence
+    checked: the golden bags written by the bag tools carry it since their regeneration)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from antibacklash_ros.bag.messages import typestore
+
+    with Reader(source) as reader:
+        connections = list(reader.connections)
+        messages = [(conn.topic, t, bytes(data)) for conn, t, data in reader.messages()]
+    writer = Writer(target, version=9, storage_plugin=StoragePlugin.MCAP)
+    with writer:
+        conns = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=typestore()) for c in connections}
+        for topic, t, data in messages:
+            writer.write(conns[topic], t, data)
+    info = yaml.safe_load((target / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert 'antibacklash.mechanism' not in (info.get('custom_data') or {})
+    return target
+
+
 @pytest.mark.parametrize('bag', ['offline_mcap', 'live_sqlite3'])
 def test_a_bag_without_the_key_is_judged_by_its_joint_names(tmp_path, capsys, bag):
-    """The golden bags (before ``antibacklash.mechanism``; the node's recordings) name the
-    three-pinion joints: a configuration of another kind is refused in one line."""
-    for argv in (['bag', 'replay', str(DATA / bag), '--out', str(tmp_path / 'x'), '--set', 'mechanism.kind=dual_pinion'],
-                 ['bag', 'compare', str(DATA / bag), '--set', 'mechanism.kind=single_pinion']):
+    """Bags without ``antibacklash.mechanism`` (another program's, the node's recordings) that
+    name the three-pinion joints: a configuration of another kind is refused in one line."""
+    path = _without_the_key(DATA / bag, tmp_path / 'keyless')
+    for argv in (['bag', 'replay', str(path), '--out', str(tmp_path / 'x'), '--set', 'mechanism.kind=dual_pinion'],
+                 ['bag', 'compare', str(path), '--set', 'mechanism.kind=single_pinion']):
         line = refusal(argv, capsys)
         assert line.startswith('antibacklash bag: error: ') and 'mechanism.kind three_pinion' in line and \
             'pinion3_joint' in line and f'mechanism.kind {argv[-1].split("=")[1]}' in line, line

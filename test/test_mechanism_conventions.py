@@ -207,8 +207,11 @@ def test_commands_start_from_the_configuration_and_reset_to_it() -> None:
 
 def test_three_pinion_results_are_unchanged_bit_for_bit() -> None:
     """The paper's kind gives exactly what it gave before the kinds existed (main at 5f3eb92),
-    regenerated once since, for the integrator's K-step blocks (constant-speed cases only: they
-    moved by rounding, TE by 7e-18 m, mesh deflections by 2e-17 m, forces by 2e-12 of their size).
+    regenerated twice since: for the integrator's K-step blocks (constant-speed cases only: they
+    moved by rounding, TE by 7e-18 m, mesh deflections by 2e-17 m, forces by 2e-12 of their size),
+    and for the crossing hysteresis (kernel.HYSTERESIS, 2026-12-25: the cases with contact changes
+    moved by rounding, TE by at most 2.6e-16 m, mesh deflections by 2.9e-16 m, forces by 1.3e-11
+    of their size, the smallest gaps by 1.7e-16 m; events are located 1e-15 m past a boundary).
 
     Five cases (paper stiffness, separation, external load with friction, end stops, RK4):
     trajectories, snapshot and smallest gaps, compared for equality. Regenerate with

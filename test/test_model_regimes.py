@@ -84,9 +84,12 @@ def test_contact_changes_within_ten_nanoseconds(name: str) -> None:
     """
     sim, _, ref = _run(name)
     ours = sim.events
-    # Starting exactly on a boundary (delta1 = 0: every gap is 0 at t = 0) is not a crossing.
-    ours = ours[(ours[:, 1] >= 0) & (ours[:, 0] > 1e-12)]
-    events = [e for e in ref.events if e.time > 1e-12]
+    # Starting exactly on a boundary (delta1 = 0: every gap is 0 at t = 0) is not a crossing:
+    # the reference flags it at t = 0; the twin leaves the boundary when the gap is
+    # kernel.HYSTERESIS past it, 1e-15 m at the start's ~1e4 m/s^2: 0.5-1.2 ns.
+    start = 1e-8
+    ours = ours[(ours[:, 1] >= 0) & (ours[:, 0] > start)]
+    events = [e for e in ref.events if e.time > start]
     assert len(ours) == len(events)
     for event in events:
         mine = ours[ours[:, 1] == event.element]
@@ -242,3 +245,22 @@ def test_a_long_run_keeps_its_lattice_of_exact_steps():
         worst = max(worst, abs(position - round(position)))
     assert len(sets) == 1
     assert 1e-7 < worst < _SITE_TOLERANCE  # drifted (the test sees it), and within the tolerance
+
+
+@pytest.mark.parametrize('delta1', [0.0, 1e-9])
+def test_teeth_resting_on_their_flanks_do_not_chatter(delta1: float) -> None:
+    """No torque and no (or a 1 nm) preload: every mesh rests on its boundary, the exact solution
+    stays at rest relative to the rigid roll (TE 0, gaps delta1). Contact states must not flip
+    with the rounding of the gaps (they did 2.6 million times a simulated second at delta1 0:
+    /contact flickered and the node published 3 outputs a second), and the steps stay exact
+    (fast) rather than walked. Limit case: TE and gap deviations at rounding level."""
+    sim = Simulator.from_config(load_config(overrides=['input.torque=0', f'preload.delta1={delta1}']))
+    sim.clear_events(100_000)
+    sim.reset_min_gap()
+    traj = sim.run(0.05, sim.time_step)
+    assert len(sim.events) <= 8, sim.events[:10]  # at most a settling change per mesh, not a stream
+    assert np.abs(traj.te).max() < 1e-13
+    delta2 = delta1 * 4.48e8 / 5.68e8  # force balance of the mean stiffnesses (README: preload)
+    np.testing.assert_allclose(sim.min_gap, [delta1, delta1, delta2, delta2], rtol=0, atol=1e-13)
+    counters = sim.counters
+    assert counters['fast'] >= 0.95 * (counters['fast'] + counters['walked']), counters

@@ -113,6 +113,29 @@ GRAZE = 1e-8
 SHARPNESS = 2e-4
 """A Magnus step walks when its stiffness curvature, k'' (v h / p)^2 / k, exceeds this."""
 
+HYSTERESIS = 1e-15
+"""A gap crosses a boundary only when it goes this far past it [m]: a gap that rests on a
+boundary (no torque and no preload put every mesh at 0 to rounding, 1e-22..1e-16 m) would
+otherwise flip between the states at every sub-step (2.6 million located events a simulated
+second, real-time factor 0.14), though their forces differ by k 1e-15 m, under 1e-6 N. The
+event is then located where the gap is this far past (1e-15 m / |dz/dt| >= 1e-4 m/s: within
+1e-11 s of the boundary crossing), and a gap must come back as far past the other way to
+cross back."""
+
+POSITION_ROUNDING = 64 * 2.220446049250313e-16
+"""Rounding of a gap per metre of rigid travel [m/m], with a margin: the state holds absolute
+angles and rack position, so a gap, a difference of terms of the size of the travel r, is known
+to 6-11 eps |r| (measured resting at delta1 0 over 10 s: 1.7e-14 m at 10 m). The hysteresis of a
+crossing grows by this times |r| (:func:`crossing_hysteresis`): 3.6e-13 m at 25 m of travel
+(10 s at the paper's 2.5 m/s), 3.6 ns on an event at the slowest timed rate, 1e-4 m/s."""
+
+RESTING = 1e-16
+"""A gap whose path over an interval, as far as its ends' rates and curvature tell, moves by
+less than this [m] (and half the rounding part of the hysteresis: the rounding of a resting gap
+swings it at the mesh modes' frequency, about its amplitude a step) and stays inside its region
+(with the hysteresis) by more than twice that is judged there without a search, even within
+:data:`GRAZE` of a boundary: a gap resting on a boundary (to rounding) is not walked every step."""
+
 CONSISTENCY = 1e-12
 """A contact state is reclassified from its gap only when the gap is this far outside [m]:
 at a located event the gap sits on the boundary to rounding and must not flip back."""
@@ -693,8 +716,15 @@ CHECK_OK, CHECK_CROSS, CHECK_NEAR = 0, 1, 2
 
 
 @njit(cache=True, error_model='numpy', inline='always')
+def crossing_hysteresis(r: float) -> float:
+    """How far past a boundary a gap must go to cross it at rigid travel r [m]
+    (:data:`HYSTERESIS` and the gaps' rounding, :data:`POSITION_ROUNDING`)."""
+    return HYSTERESIS + POSITION_ROUNDING * abs(r)
+
+
+@njit(cache=True, error_model='numpy', inline='always')
 def check_interval(kind: int, s: int, b: float, za: float, zda: float, zdda: float, zb: float,
-                   zdb: float, zddb: float, dt: float, omega: float) -> tuple[int, float]:
+                   zdb: float, zddb: float, dt: float, omega: float, hyst: float) -> tuple[int, float]:
     """Whether an element left its region over an interval of dt, or may have come near a boundary.
 
     A gap whose curvature could not bring it within :data:`GRAZE` of a boundary is fine; else
@@ -708,12 +738,20 @@ def check_interval(kind: int, s: int, b: float, za: float, zda: float, zdda: flo
     if kind == 2:
         return CHECK_OK, math.inf
     lower, upper = _bounds(kind, s, b)
+    lower, upper = lower - hyst, upper + hyst  # a crossing goes this far past (crossing_hysteresis)
     result = CHECK_OK
-    if classify(kind, zb, b) != s:
+    if zb <= lower or zb >= upper:
         result = CHECK_CROSS
     zdd_max = max(abs(zdda), abs(zddb))
     reach = 0.25 * dt * dt * zdd_max  # twice the dip a bounded curvature allows
     margin = dt ** 4 / 384.0 * omega * omega * 2.0 * zdd_max + 1e-15 * (abs(za) + abs(zb)) + 1e-18
+    if result == CHECK_OK:
+        # resting: the gap barely moves over the interval and stays well inside its region
+        motion = max(abs(zda), abs(zdb)) * dt + reach + margin
+        if motion <= RESTING + 0.5 * (hyst - HYSTERESIS) and \
+                min(za - lower, zb - lower, upper - za, upper - zb) > 2.0 * motion:
+            lowest = min(za, zb) if kind == 0 else math.inf
+            return CHECK_OK, lowest
     if result == CHECK_OK and lower > -math.inf:
         da, db = za - lower, zb - lower
         if min(da, db) <= reach + GRAZE:
@@ -1185,6 +1223,7 @@ def walk(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, slot_of: np.ndarray, 
         dt = t_end - t
         slot = slot_of[_code(ip, cs)]
         r = rigid_of(fp, ip, ya)
+        hyst = crossing_hysteresis(r)
         vr = rigid_rate_of(fp, ip, ya)
         ar = 0.0 if tabulated else _rigid_acceleration(fp, ip, acc_a)
         u_a = r * ipt
@@ -1233,7 +1272,7 @@ def walk(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, slot_of: np.ndarray, 
             kind = ip[kinds + e]
             bl = fp[b_b + e]
             res, lowest = check_interval(kind, cs[e], bl, g[G_ZA, e], g[G_ZDA, e], g[G_ZDDA, e], g[G_ZB, e],
-                                         g[G_ZDB, e], g[G_ZDDB, e], dt, omega)
+                                         g[G_ZDB, e], g[G_ZDDB, e], dt, omega, hyst)
             if res == CHECK_OK:
                 if lowest < min_gap[e]:
                     min_gap[e] = lowest
@@ -1245,7 +1284,7 @@ def walk(fp: np.ndarray, ip: np.ndarray, tpar: np.ndarray, slot_of: np.ndarray, 
                     min_gap[e] = zmin
             lower, upper = _bounds(kind, cs[e], bl)
             for side in range(2):
-                bnd = lower if side == 0 else upper
+                bnd = lower - hyst if side == 0 else upper + hyst
                 if not (-math.inf < bnd < math.inf):
                     continue
                 sroot = quintic_first_root(c, 1.0 if side == 0 else -1.0, bnd)
@@ -1808,9 +1847,10 @@ def _lattice_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y: np.nd
     m = _M(ip)
     kinds = ip[I_KIND]
     b_b = block(ip, F_BACKLASH)
+    hyst = crossing_hysteresis(rigid_of(fp, ip, y))
     for e in range(m):
         res, lowest = check_interval(ip[kinds + e], cs[e], fp[b_b + e], g[G_ZA, e], g[G_ZDA, e], g[G_ZDDA, e],
-                                     g[G_ZB, e], g[G_ZDB, e], g[G_ZDDB, e], dt, omega)
+                                     g[G_ZB, e], g[G_ZDB, e], g[G_ZDDB, e], dt, omega, hyst)
         if res != CHECK_OK:
             return False
         if lowest < min_gap[e]:
@@ -1837,6 +1877,7 @@ def _lattice_block_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y:
     kinds = ip[I_KIND]
     b_b = block(ip, F_BACKLASH)
     b_pn = block(ip, F_RIGID_GAP)
+    hyst = crossing_hysteresis(rigid_of(fp, ip, y))
     for e in range(m):
         kind = ip[kinds + e]
         if kind == 2:
@@ -1867,7 +1908,7 @@ def _lattice_block_try(fp: np.ndarray, ip: np.ndarray, table_row: np.ndarray, y:
                 zb, zdb, zddb = g[G_ZB, e], g[G_ZDB, e], g[G_ZDDB, e]
             else:
                 zb, zdb, zddb = bext[ob + e] + fp[b_pn + e] * rig, bext[ob + m + e], bext[ob + 2 * m + e]
-            res, lowest = check_interval(kind, cs[e], fp[b_b + e], za, zda, zdda, zb, zdb, zddb, h, omega)
+            res, lowest = check_interval(kind, cs[e], fp[b_b + e], za, zda, zdda, zb, zdb, zddb, h, omega, hyst)
             if res != CHECK_OK:
                 return False
             if lowest < min_gap[e]:
@@ -2302,7 +2343,7 @@ def run(
             if not walked:
                 for e in range(m):
                     res, lowest = check_interval(ip[kinds + e], cs[e], fp[b_b + e], za[e], zda[e], zdda[e],
-                                                 zb[e], zdb[e], zddb[e], h, omega)
+                                                 zb[e], zdb[e], zddb[e], h, omega, crossing_hysteresis(r0))
                     if res != CHECK_OK:
                         walked = True
                         break

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from antibacklash_ros.model import instant, kernel, specialize
-from antibacklash_ros.model.divergence import MAX_CYCLES_PER_STEP, DivergedError, SpeedLimitError
+from antibacklash_ros.model.divergence import BLOW_UP, MAX_CYCLES_PER_STEP, DivergedError, SpeedLimitError
 from antibacklash_ros.model.mechanism import Mechanism
 from antibacklash_ros.model.packed import Packed, contact_code, contact_of_code, pack
 from antibacklash_ros.model.stiffness import PeriodicSpline
@@ -825,6 +825,10 @@ class Simulator:
                 self.diverged = True
                 raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
             cycles = abs(float(self.y[self._bodies:] @ self._rigid_weights)) / self._pitch * self.time_step
+            if cycles > BLOW_UP * MAX_CYCLES_PER_STEP:  # no load runs away this far: an unstable step
+                self.diverged = True
+                raise DivergedError(f'the state is going non-finite at t = {self.time:.9g} s (the rack at '
+                                    f'{float(self.y[self._bodies:] @ self._rigid_weights):.3g} m/s)')
             if cycles > MAX_CYCLES_PER_STEP:
                 # e.g. an external load that does not hold the torque: the rack runs away
                 self.diverged = True

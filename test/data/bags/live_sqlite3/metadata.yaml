@@ -3,20 +3,20 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 3139521223
+    nanoseconds: 2760212103
   files:
   - duration:
-      nanoseconds: 3139521223
-    message_count: 2630
+      nanoseconds: 2760212103
+    message_count: 2775
     path: live_sqlite3.db3
     starting_time:
-      nanoseconds_since_epoch: 1798066336023520498
-  message_count: 2630
+      nanoseconds_since_epoch: 1798180509997238106
+  message_count: 2775
   relative_file_paths:
   - live_sqlite3.db3
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798066336023520498
+    nanoseconds_since_epoch: 1798180509997238106
   storage_identifier: sqlite3
   topics_with_message_count:
   - message_count: 2
@@ -111,7 +111,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 525
+  - message_count: 554
     topic_metadata:
       name: /joint_states
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 525
+  - message_count: 554
     topic_metadata:
       name: /dte
       offered_qos_profiles:
@@ -157,7 +157,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64
       type_description_hash: 
         RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 525
+  - message_count: 554
     topic_metadata:
       name: /mesh_states
       offered_qos_profiles:
@@ -180,7 +180,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 525
+  - message_count: 554
     topic_metadata:
       name: /contact
       offered_qos_profiles:
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 525
+  - message_count: 554
     topic_metadata:
       name: /sim_time
       offered_qos_profiles:

@@ -3,6 +3,7 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data:
     antibacklash.command_timing: recorded
+    antibacklash.mechanism: three_pinion
     antibacklash.origin_ns: '0'
   duration:
     nanoseconds: 400000000
