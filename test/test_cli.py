@@ -246,7 +246,7 @@ def test_a_runaway_rack_stops_where_the_step_no_longer_resolves_its_meshes(
     the stiffness aliases and contact states come out wrong (at 1500 m/s: a DTE of -520 um and
     then a non-finite state): one line naming the speed, status 2."""
     status = main(['simulate', '--set', 'load.mode=external', '--set', 'initial.speed=0', '--duration', '1'])
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines() if 'error:' in line]  # not progress
     assert status == 2 and len(err) == 1 and 'mesh cycles a step' in err[0], err
     speed = float(err[0].split('runs at ')[1].split(' m/s')[0])
     assert 0.5 * np.pi * 0.002 / 1e-5 < speed < 2 * 0.5 * np.pi * 0.002 / 1e-5
