@@ -226,3 +226,15 @@ def test_a_real_time_factor_needs_a_backlog_of_two_ticks() -> None:
         load_config(overrides=['node.real_time_factor=25.5'])
     assert load_config(overrides=['node.real_time_factor=100', 'node.max_backlog=0.2']).node.max_backlog == 0.2
     assert load_config(overrides=['node.real_time_factor=100', 'node.publish_rate=4000']).node.publish_rate == 4000
+
+
+def test_a_key_given_twice_is_refused(tmp_path: Path) -> None:
+    """pinion: {mass: 1.0, mass: 2.0} was read as 2.0 without a word (PyYAML keeps the last;
+    YAML 1.2 forbids duplicates): refused with the key and its line, in one line (YAML errors
+    spanned 4-5)."""
+    path = tmp_path / 'twice.yaml'
+    path.write_text('pinion:\n  mass: 1.0\n  mass: 2.0\n')
+    with pytest.raises(ConfigError, match=r"twice.yaml: not valid YAML .*'mass' given twice.*line 3") as err:
+        load_config(path)
+    assert '\n' not in str(err.value)
+    assert load_config(overrides=['pinion.mass=2.0']).pinion.mass == 2.0  # one key is fine

@@ -178,7 +178,18 @@ def config_from_mapping(data: Mapping[str, Any] | None) -> Config:
 class _Loader(yaml.SafeLoader):
     """PyYAML's safe loader with YAML 1.2's floats: ``1e-6`` and ``3E+5`` are numbers (YAML 1.1,
     which PyYAML follows, wants a dot and reads them as text), as rcl reads a ROS 2 parameter
-    file, so one file means the same to the node and to the command line."""
+    file, so one file means the same to the node and to the command line. A key given twice in
+    one mapping is an error (YAML 1.2 forbids it; PyYAML kept the last silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'key {key!r} given twice in one mapping', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -244,7 +255,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     try:
         data = safe_load_yaml(text)
     except yaml.YAMLError as err:
-        raise ConfigError(f'{path}: not valid YAML ({err})') from None
+        raise ConfigError(f'{path}: not valid YAML ({" ".join(str(err).split())})') from None
     try:
         data = _unwrap(data if data is not None else {})
     except ConfigError as err:
