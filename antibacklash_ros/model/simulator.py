@@ -824,17 +824,17 @@ class Simulator:
             if status == kernel.STATUS_DIVERGED:
                 self.diverged = True
                 raise DivergedError(f'the state went non-finite at t = {self.time:.9g} s')
-            cycles = abs(float(self.y[self._bodies:] @ self._rigid_weights)) / self._pitch * self.time_step
+            speed = float(self.y[self._bodies:] @ self._rigid_weights)  # rigid speed [m/s]
+            cycles = abs(speed) / self._pitch * self.time_step
             if cycles > BLOW_UP * MAX_CYCLES_PER_STEP:  # no load runs away this far: an unstable step
                 self.diverged = True
                 raise DivergedError(f'the state is going non-finite at t = {self.time:.9g} s (the rack at '
-                                    f'{float(self.y[self._bodies:] @ self._rigid_weights):.3g} m/s)')
+                                    f'{speed:.3g} m/s)')
             if cycles > MAX_CYCLES_PER_STEP:
                 # e.g. an external load that does not hold the torque: the rack runs away
                 self.diverged = True
                 raise SpeedLimitError(
-                    f'at t = {self.time:.9g} s the rack runs at '
-                    f'{float(self.y[self._bodies:] @ self._rigid_weights):.4g} m/s, {cycles:.3g} mesh cycles a '
+                    f'at t = {self.time:.9g} s the rack runs at {speed:.4g} m/s, {cycles:.3g} mesh cycles a '
                     f'step of integrator.time_step = {self.time_step:g} s: beyond the {MAX_CYCLES_PER_STEP:g} '
                     f'the step resolves (the mesh stiffness aliases)')
             if status == kernel.STATUS_NEED_TABLE:
