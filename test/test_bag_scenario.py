@@ -14,7 +14,7 @@ from antibacklash_ros.bag.run import replay_bag, simulate_to_bag
 from antibacklash_ros.bag.scenario import ScenarioError, load_scenario, scenario_from_mapping
 from antibacklash_ros.bag.topics import BagTopics
 from antibacklash_ros.bag.writer import Storage
-from antibacklash_ros.cli.bag import add_scenario_options, run_scenario_bag
+from antibacklash_ros.cli.main import main
 from antibacklash_ros.config import load_config
 
 
@@ -109,15 +109,82 @@ def test_a_run_bag_replays_to_itself(tmp_path, storage, config):
     assert a.dte.values[-1] == pytest.approx(steady_te(12.0), rel=1e-3)
 
 
-def test_simulate_hook_writes_a_bag(tmp_path, config, capsys):
-    import argparse
-
-    parser = argparse.ArgumentParser()
-    add_scenario_options(parser)
-    args = parser.parse_args(['--scenario', str(SCENARIO), '--bag', str(tmp_path / 'run'), '--storage', 'mcap'])
-    assert run_scenario_bag(args, config) == 0
+def test_simulate_hook_writes_a_bag(tmp_path, capsys):
+    argv = ['simulate', '--scenario', str(SCENARIO), '--bag', str(tmp_path / 'run'), '--storage', 'mcap',
+            '--config', str(GOLDEN_CONFIG)]
+    assert main(argv) == 0
     assert (tmp_path / 'run' / 'run.mcap').exists()
     assert 'samples' in capsys.readouterr().out
+
+
+TORQUE_ONLY = {'duration': 0.06, 'rate': 400, 'torque': {'initial': 0.0, 'segments': [
+    {'type': 'step', 'time': 0.005, 'value': 20.0},
+    {'type': 'sine', 'start': 0.02, 'end': 0.05, 'amplitude': 16.0, 'frequency': 50.0}]}}
+
+
+def _csv(path):
+    return np.genfromtxt(path, delimiter=',', names=True)
+
+
+def test_the_csv_run_of_a_scenario_is_the_run_its_bag_holds(tmp_path, config):
+    """``simulate --scenario`` without ``--bag`` runs the scenario's duration (it ran
+    simulation.duration) on its commands, sampled at its rate and held from the step a replay
+    applies them at (it evaluated the profile at every step): its TE is the bag's DTE at the
+    bag's sample times, and its last row the scenario's end."""
+    path = tmp_path / 's.yaml'
+    path.write_text(yaml.safe_dump(TORQUE_ONLY))
+    common = ['--config', str(GOLDEN_CONFIG), '--scenario', str(path)]
+    assert main(['simulate', *common, '--out', str(tmp_path / 'run.csv'), '--interval', '2.5e-3']) == 0
+    assert main(['simulate', *common, '--bag', str(tmp_path / 'bag')]) == 0
+    rows = _csv(tmp_path / 'run.csv')
+    assert rows['t'][-1] == pytest.approx(0.06, abs=1e-12)
+    dte = read_bag(tmp_path / 'bag', BagTopics.from_config(config)).dte
+    t_bag = (dte.times - dte.times[0]) / 1e9
+    np.testing.assert_allclose(t_bag, rows['t'], atol=1e-12)
+    np.testing.assert_allclose(dte.values, rows['te'], rtol=0, atol=1e-15)
+    # not vacuous: the torque moved the TE through the run
+    assert np.ptp(rows['te']) > 1e-6
+
+
+def test_the_duration_option_shortens_a_scenario_run_and_its_bag(tmp_path, config):
+    path = tmp_path / 's.yaml'
+    path.write_text(yaml.safe_dump(TORQUE_ONLY))
+    common = ['--config', str(GOLDEN_CONFIG), '--scenario', str(path), '--duration', '0.05']
+    assert main(['simulate', *common, '--out', str(tmp_path / 'run.csv')]) == 0
+    assert main(['simulate', *common, '--bag', str(tmp_path / 'bag')]) == 0
+    assert _csv(tmp_path / 'run.csv')['t'][-1] == pytest.approx(0.05, abs=1e-12)
+    dte = read_bag(tmp_path / 'bag', BagTopics.from_config(config)).dte
+    assert (dte.times[-1] - dte.times[0]) / 1e9 == pytest.approx(0.05, abs=1e-9)
+
+
+@pytest.mark.parametrize(('extra', 'named'), [
+    (['--bag', 'B', '--out', 'x.csv'], ['--out']),
+    (['--bag', 'B', '--plot', 'x.png', '--interval', '1e-3'], ['--plot', '--interval']),
+    (['--rise-time', '0.01'], ['--rise-time']),
+    (['--torque', '5'], ['--torque', 'torque.initial']),  # scenario.yaml sets torque.initial
+    (['--storage', 'mcap'], ['--storage', '--bag']),
+])
+def test_options_a_scenario_run_would_ignore_are_refused(extra, named, tmp_path, capsys, monkeypatch):
+    """Each was ignored without a word: the bag run wrote no CSV or plot, the profile replaced the
+    rise time, torque.initial the --torque."""
+    monkeypatch.chdir(tmp_path)
+    scenario = [] if extra[0] == '--storage' else ['--scenario', str(SCENARIO)]
+    assert main(['simulate', *scenario, *extra, '--config', str(GOLDEN_CONFIG)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('antibacklash simulate: error: '), err
+    for word in named:
+        assert word in err[0]
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_a_torque_is_the_start_of_a_scenario_without_an_initial_value(tmp_path, config):
+    """Without torque.initial, --torque is the torque until the first segment (not refused)."""
+    path = tmp_path / 's.yaml'
+    path.write_text(yaml.safe_dump({'duration': 0.03, 'torque': [{'type': 'step', 'time': 0.02, 'value': 0.0}]}))
+    assert main(['simulate', '--config', str(GOLDEN_CONFIG), '--scenario', str(path), '--torque', '12',
+                 '--out', str(tmp_path / 'r.csv'), '--interval', '1e-3']) == 0
+    rows = _csv(tmp_path / 'r.csv')
+    assert rows['te'][rows['t'] == pytest.approx(0.019)] == pytest.approx(steady_te(12.0), rel=0.05)
 
 
 def test_exponents_without_a_dot_are_numbers(tmp_path):

@@ -72,6 +72,19 @@ _STEP_TOLERANCE = 1e-6
 CLOCK_OFFSET_THRESHOLD = NS_PER_S
 """A clock offset above this (1 s) means the header stamps are the twin's simulated time."""
 
+def step_of(t_ns: int, origin: int, time_step: float) -> int:
+    """The simulated step a bag time [ns] falls in, counted from ``origin`` [ns]: a command at that
+    time is applied from this step on, a sample at it is the state after it (times before the
+    origin are step 0). The one rule of every replay, scenario run and their bags."""
+    return math.floor(max(0, t_ns - origin) / NS_PER_S / time_step + _STEP_TOLERANCE)
+
+
+def steps_of(t_ns: np.ndarray, origin: int, time_step: float) -> np.ndarray:
+    """:func:`step_of` of many bag times [ns] (the same operations, element-wise)."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    return np.floor(np.maximum(0, t - origin) / NS_PER_S / time_step + _STEP_TOLERANCE).astype(np.int64)
+
+
 
 class Origin(str, enum.Enum):
     """Where simulated time zero lies on the bag's timeline."""
@@ -508,7 +521,7 @@ def replay(
         sink = _measured(sink, sensor)
 
     def steps_at(t_ns: int) -> int:
-        return math.floor(max(0, t_ns - origin) / NS_PER_S / step + _STEP_TOLERANCE)
+        return step_of(t_ns, origin, step)
 
     limits = CommandLimits.from_config(config)
     layout = layout_of(config)
@@ -551,7 +564,7 @@ def replay(
         events.append((steps_at(last_drive + rule.timeout_ns + 1), _BEFORE,
                        _set_inputs(SAFE_TORQUE, SAFE_RACK_FORCE)))
         timeouts += 1
-    sample_steps = np.floor(np.maximum(0, times - origin) / NS_PER_S / step + _STEP_TOLERANCE).astype(np.int64)
+    sample_steps = steps_of(times, origin, step)
     period = _fast_path(config, events, sample_steps, sink)
     if period:
         state = _run_fast(config, events, sample_steps, times, sink, period, progress)

@@ -18,21 +18,20 @@ caller then replays the bag whole.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from antibacklash_ros.bag.messages import NS_PER_S
 from antibacklash_ros.bag.reader import CommandKind, CommandRun
 from antibacklash_ros.bag.replay import (
     _CHUNK,
-    _STEP_TOLERANCE,
     ReplaySummary,
     _accepted,
     _State,
     layout_of,
     period_ns,
+    step_of,
+    steps_of,
 )
 from antibacklash_ros.config.schema import commands_accepted
 from antibacklash_ros.model.simulator import _CONTACT_SIGN, Simulator
@@ -88,7 +87,7 @@ class _Events:
         self.last_t = origin  # bag time of the last command read [ns] (the origin before any)
 
     def steps_at(self, t_ns: int) -> int:
-        return math.floor(max(0, t_ns - self.origin) / NS_PER_S / self.step + _STEP_TOLERANCE)
+        return step_of(t_ns, self.origin, self.step)
 
     def _add(self, step: int, torque: float) -> None:
         if self.steps and step < self.steps[-1]:
@@ -161,7 +160,7 @@ class _Events:
 
     def _steps_of(self, t_ns: np.ndarray) -> np.ndarray:
         """:meth:`steps_at` of many bag times [ns] (the same operations, element-wise)."""
-        return np.floor(np.maximum(0, t_ns - self.origin) / NS_PER_S / self.step + _STEP_TOLERANCE).astype(np.int64)
+        return steps_of(t_ns, self.origin, self.step)
 
     def read_block(self) -> None:
         """Take the next block of commands."""
@@ -266,15 +265,15 @@ def replay_grid_stream(
     def sample_ns(lo: int, hi: int) -> np.ndarray:
         return origin + period * np.arange(lo, hi, dtype=np.int64)
 
-    def steps_of(times: np.ndarray) -> np.ndarray:  # as replay() puts its sample times on steps
-        return np.floor(np.maximum(0, times - origin) / NS_PER_S / step + _STEP_TOLERANCE).astype(np.int64)
+    def sample_steps(times: np.ndarray) -> np.ndarray:  # as replay() puts its sample times on steps
+        return steps_of(times, origin, step)
 
     def need(count: int) -> int:
         """Read until samples [0, count) are known to exist and every event through the step of
         the last of them is known, or the stream ends; the number of those samples that exist."""
         nonlocal total
         last = int(sample_ns(count - 1, count)[0])
-        last_step = int(steps_of(np.array([last]))[0])
+        last_step = int(sample_steps(np.array([last]))[0])
         while not events.ended and (events.last_read <= last_step or last > max(events.last_t, origin) + tail):
             events.read_block()
         if events.ended and total is None:
@@ -287,7 +286,7 @@ def replay_grid_stream(
     head = need(1 + _CHUNK)
     if head < 2:
         raise NotStreamable('fewer than two samples')
-    head_steps = steps_of(sample_ns(0, head))
+    head_steps = sample_steps(sample_ns(0, head))
     step_period = int(head_steps[1] - head_steps[0])
     if step_period <= 0 or head_steps[0] % step_period or np.any(np.diff(head_steps) != step_period):
         raise NotStreamable('a grid not of whole steps')
@@ -326,7 +325,7 @@ def replay_grid_stream(
         if k <= 0:
             break
         times = sample_ns(done, done + k)
-        steps = steps_of(times)
+        steps = sample_steps(times)
         if np.any(np.diff(steps) != step_period) or int(steps[0]) - state.steps != step_period:
             raise NotStreamable('a grid not of whole steps')  # after a uniform first chunk: hours on
         a, b = state.steps, int(steps[-1])
@@ -348,7 +347,7 @@ def replay_grid_stream(
             progress(done / total if total is not None and done >= total else min(done / ahead, 0.999))
     assert total is not None
     end = int(sample_ns(total - 1, total)[0])
-    last_step = int(steps_of(np.array([end]))[0])
+    last_step = int(sample_steps(np.array([end]))[0])
     not_reached = sum(1 for s in events.accepted_steps if s > last_step)
     return ReplaySummary(
         origin=origin,

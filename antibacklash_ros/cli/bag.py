@@ -49,6 +49,7 @@ if TYPE_CHECKING:
 
     from antibacklash_ros.bag.compare import Comparison
     from antibacklash_ros.bag.reader import BagContents
+    from antibacklash_ros.bag.scenario import Scenario
     from antibacklash_ros.config import Config
 
 MAX_TAIL = 3600.0
@@ -380,27 +381,24 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
                         help='torque/preload/rack-force profiles against time (YAML, SI units)')
     parser.add_argument('--bag', metavar='OUT', help='write the run (commands and outputs) as a rosbag2 bag; '
                         'needs --scenario')
-    parser.add_argument('--storage', choices=[s.value for s in Storage], default='sqlite3',
+    parser.add_argument('--storage', choices=[s.value for s in Storage],
                         help='storage of --bag (default sqlite3)')
 
 
-def run_scenario_bag(args: argparse.Namespace, config: Config) -> int:
-    """Run ``--scenario`` and write ``--bag``; print one line. Returns 0.
+def run_scenario_bag(args: argparse.Namespace, config: Config, scenario: Scenario) -> int:
+    """Run ``scenario`` (``--scenario``, its duration already ``--duration`` where given) and
+    write ``--bag``; print one line. Returns 0.
 
     Raises:
-        CliError: Without ``--scenario`` or ``--bag``, or for a bad target.
-        ScenarioError: For a bad scenario file (a ValueError: exit 2).
+        CliError: For a bad target.
+        ScenarioError: For commands out of the configured bounds (a ValueError: exit 2).
     """
     from antibacklash_ros.bag.run import simulate_to_bag
-    from antibacklash_ros.bag.scenario import load_scenario
 
-    if not args.scenario or not args.bag:
-        raise CliError('--bag needs --scenario FILE (and the other way round)')
-    scenario = load_scenario(args.scenario)
     progress = Progress(f'simulating {args.scenario}')
     try:
         result = simulate_to_bag(scenario, args.bag, config, BagTopics.from_config(config),
-                                 storage=Storage(args.storage), progress=progress)
+                                 storage=Storage(args.storage or Storage.SQLITE3.value), progress=progress)
     except BagError as err:
         raise CliError(str(err)) from None
     finally:

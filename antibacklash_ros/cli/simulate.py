@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -18,10 +19,14 @@ from antibacklash_ros.cli.common import (
     plot_file,
     set_preload,
 )
+from antibacklash_ros.config import replace_fields
 from antibacklash_ros.model.simulator import Simulator, Trajectory
 
 if TYPE_CHECKING:
     import argparse
+
+    from antibacklash_ros.bag.scenario import Scenario
+    from antibacklash_ros.config import Config
 
 PLOT_POINTS = 200_000
 """Most samples drawn in a plot; longer runs are thinned evenly for it (the CSV keeps all)."""
@@ -62,13 +67,16 @@ def run(args: argparse.Namespace) -> int:
         'input.torque_rise_time': args.rise_time, 'simulation.output_interval': args.interval,
     })
     config = set_preload(config, args.preload)
+    scenario = _scenario(args)
+    if scenario is not None:
+        config = replace_fields(config, {'simulation.duration': scenario.duration})
     if args.bag:
         from antibacklash_ros.cli.bag import run_scenario_bag
 
-        return run_scenario_bag(args, config)
+        return run_scenario_bag(args, config, scenario)
     sim = Simulator.from_config(config)
     mech = sim.mechanism
-    profile = _torque_profile(args, config)
+    profile = _torque_profile(args, config, scenario)
     progress = Progress('simulating')
     csv = _CsvStream(Path(args.out), mech.csv_columns) if args.out else None
     kept: list[Trajectory] = []  # for the plot: at most PLOT_POINTS samples
@@ -123,21 +131,68 @@ def _preload_label(mech, config) -> str:  # noqa: ANN001
     return f'{symbols[channel.name.value]} = {value:g} N m'
 
 
-def _torque_profile(args: argparse.Namespace, config):
-    """T(t) for a rise time or a scenario's torque profile; None for a plain step."""
-    if args.scenario:
-        from antibacklash_ros.bag.reader import CommandKind
-        from antibacklash_ros.bag.scenario import load_scenario
+def _scenario(args: argparse.Namespace) -> Scenario | None:
+    """The ``--scenario`` file, its duration ``--duration`` where given; None without one.
 
-        scenario = load_scenario(args.scenario)
+    Raises:
+        CliError: For options the scenario run would not use (each named), or ``--bag``
+            without ``--scenario``.
+        ScenarioError: For a bad scenario file.
+    """
+    if not args.scenario:
+        if args.bag:
+            raise CliError('--bag needs --scenario FILE (the profiles that drive the run)')
+        if args.storage is not None:
+            raise CliError('--storage is the storage of --bag, which is not given')
+        return None
+    from antibacklash_ros.bag.reader import CommandKind
+    from antibacklash_ros.bag.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    unused = ['--rise-time'] if args.rise_time is not None else []  # the scenario's profile shapes T
+    torque = scenario.profiles.get(CommandKind.TORQUE)
+    if args.torque is not None and torque is not None and torque.initial is not None:
+        unused.append('--torque')  # it is the torque until the first segment, which torque.initial sets
+    if args.bag:
+        unused += [opt for opt, value in (('--out', args.out), ('--plot', args.plot), ('--interval', args.interval))
+                   if value is not None]
+    if unused:
+        where = ('with --bag the outputs go to the bag at the scenario\'s rate; --out, --plot and --interval '
+                 'are for the CSV run without --bag' if args.bag else '')
+        reasons = {'--rise-time': 'the scenario\'s torque profile shapes the torque',
+                   '--torque': f'{args.scenario} sets the torque from t = 0 (torque.initial)'}
+        named = '; '.join(f'{opt}: {reasons[opt]}' for opt in unused if opt in reasons)
+        raise CliError(f'{", ".join(unused)} would be ignored with --scenario: ' + '; '.join(
+            part for part in (named, where) if part))
+    if args.duration is not None:
+        scenario = dataclasses.replace(scenario, duration=args.duration)
+    return scenario
+
+
+def _torque_profile(args: argparse.Namespace, config: Config, scenario: Scenario | None):
+    """T(t) for a rise time or a scenario's torque profile; None for a plain step.
+
+    A scenario's torque is its commands (:meth:`Scenario.commands`: sampled at its rate, checked
+    against the configured bounds), each held from the step a replay of its bag applies it at,
+    so the CSV run is the run ``--bag`` writes.
+    """
+    if scenario is not None:
+        from antibacklash_ros.bag.reader import CommandKind
+        from antibacklash_ros.bag.replay import steps_of
+        from antibacklash_ros.bag.topics import BagTopics
+
         others = set(scenario.profiles) - {CommandKind.TORQUE}
         if others:
             names = ', '.join(sorted(k.value for k in others))
             raise CliError(f'{args.scenario}: {names} profiles need --bag OUT (the CSV run takes a torque profile)')
-        torque = scenario.profiles.get(CommandKind.TORQUE)
-        if torque is None:
+        if CommandKind.TORQUE not in scenario.profiles:
             return None
-        return lambda t: torque.evaluate(t, config.input.torque)
+        commands = scenario.commands(config, BagTopics.from_config(config))
+        steps = steps_of(np.array([c.timestamp for c in commands], dtype=np.int64), scenario.start,
+                              config.integrator.time_step)
+        values = np.array([c.value for c in commands])
+        h = config.integrator.time_step
+        return lambda t: values[np.searchsorted(steps, np.rint(np.asarray(t) / h), side='right') - 1]
     rise = config.input.torque_rise_time
     if rise > 0:
         level = config.input.torque
