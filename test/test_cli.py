@@ -251,3 +251,19 @@ def test_a_runaway_rack_stops_where_the_step_no_longer_resolves_its_meshes(
     speed = float(err[0].split('runs at ')[1].split(' m/s')[0])
     assert 0.5 * np.pi * 0.002 / 1e-5 < speed < 2 * 0.5 * np.pi * 0.002 / 1e-5
     assert 'masses' not in err[0]  # not the hint of a step too long for the modes
+
+
+@pytest.mark.parametrize(('interval', 'nearest'), [('1.5e-5', '1e-05 or 2e-05 s'), ('1.0001e-3', '0.001 or 0.00101 s')])
+def test_an_output_interval_between_steps_is_refused_naming_the_nearest(interval: str, nearest: str,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """Samples come after whole steps of 10 us: --interval 1.5e-5 was written every 2e-5 s without a word."""
+    assert main(['simulate', '--duration', '1e-3', '--interval', interval]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'simulation.output_interval' in err[0] and nearest in err[0], err
+
+
+def test_an_output_interval_of_whole_steps_is_kept(tmp_path: Path) -> None:
+    assert main(['simulate', '--duration', '1e-3', '--interval', '3e-5', '--out', str(tmp_path / 'r.csv')]) == 0
+    t = np.genfromtxt(tmp_path / 'r.csv', delimiter=',', names=True)['t']
+    np.testing.assert_allclose(np.diff(t), 3e-5, rtol=1e-9)
+

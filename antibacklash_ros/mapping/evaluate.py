@@ -181,7 +181,7 @@ def _min_preload(run: Run, sim: Simulator) -> dict[str, float]:
 
 def _dte(run: Run) -> dict[str, float]:
     from antibacklash_ros.model.mechanism import Mechanism
-    from antibacklash_ros.model.simulator import Simulator
+    from antibacklash_ros.model.simulator import Simulator, record_steps
 
     config, settle = run.config, run.settings.settle
     duration = config.simulation.duration
@@ -193,7 +193,7 @@ def _dte(run: Run) -> dict[str, float]:
         rack_force=config.load.force, speed=config.initial.speed, position=config.initial.position,
         method=integ.method, fallback_step=integ.fallback_step,
     )
-    every = max(1, round(config.simulation.output_interval / sim.time_step))
+    every = record_steps(config.simulation.output_interval, sim.time_step)
     rise, level = config.input.torque_rise_time, config.input.torque
 
     def advance(seconds: float, record: int):  # noqa: ANN202

@@ -48,6 +48,23 @@ _STEP_TOLERANCE = 1e-6
 _FIELDS = ('time', 'state', 'mesh', 'mesh_rate', 'force', 'te', 'effort')
 
 
+def record_steps(interval: float, time_step: float) -> int:
+    """Steps between output samples for an output interval [s] (``simulation.output_interval``).
+
+    Raises:
+        ValueError: When the interval is not a whole number of steps (samples come after whole
+            steps: 1.5e-5 s at 1e-5 s was 2e-5 s without a word), naming the nearest ones.
+    """
+    steps = interval / time_step
+    whole = math.isfinite(steps) and abs(steps - round(steps)) <= _STEP_TOLERANCE
+    if not whole or steps < 1.0 - _STEP_TOLERANCE:
+        near = {max(1, math.floor(steps)), max(1, math.ceil(steps))} if math.isfinite(steps) else {1}
+        nearest = ' or '.join(f'{k * time_step:g}' for k in sorted(near))
+        raise ValueError(f'simulation.output_interval = {interval:g} s: must be a whole number of '
+                         f'integrator.time_step = {time_step:g} s (the nearest: {nearest} s)')
+    return round(steps)
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """Recorded samples of a run (n bodies, their meshes).
@@ -959,7 +976,7 @@ class Simulator:
 
         Args:
             duration: Simulated time [s].
-            record_interval: Output interval [s]; rounded to a whole number of steps.
+            record_interval: Output interval [s]: a whole number of steps (:func:`record_steps`).
             torque_profile: T(t) [N m] for an array of step start times [s];
                 the current torque when None.
             chunk_rows: Rows per compiled call (bounds memory of the inputs).
@@ -985,7 +1002,7 @@ class Simulator:
         Yields:
             The initial state, then up to ``chunk_rows`` samples at a time.
         """
-        every = max(1, round(record_interval / self.time_step))
+        every = record_steps(record_interval, self.time_step)
         total = self._steps_until(duration)
         self._target -= duration  # advance_steps below moves the target
         yield self._trajectory(np.array([self.time]), self._row_now()[None, :])
