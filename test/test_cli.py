@@ -267,3 +267,14 @@ def test_an_output_interval_of_whole_steps_is_kept(tmp_path: Path) -> None:
     t = np.genfromtxt(tmp_path / 'r.csv', delimiter=',', names=True)['t']
     np.testing.assert_allclose(np.diff(t), 3e-5, rtol=1e-9)
 
+
+def test_min_preload_notes_a_result_the_preload_commands_cannot_reach(capsys: pytest.CaptureFixture[str]) -> None:
+    """The static closed form at 48 N m is 2.23 um (twice its 1.12 um at 24 N m, MODEL.md): above an
+    input.max_preload of 2 um, a command of it would be refused by the node; the table said nothing."""
+    bound = ['--set', 'input.max_preload=2e-6', '--methods', 'static']
+    assert main(['min-preload', '--torque', '24', *bound]) == 0
+    assert 'note:' not in capsys.readouterr().out
+    assert main(['min-preload', '--torque', '0,24,48', *bound]) == 0
+    notes = [line for line in capsys.readouterr().out.splitlines() if line.startswith('note:')]
+    assert len(notes) == 1 and 'static' in notes[0] and 'input.max_preload = 2 um' in notes[0], notes
+    assert 'T = 48 N m' in notes[0] and '24' not in notes[0].split('(')[0]

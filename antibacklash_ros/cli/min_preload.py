@@ -115,6 +115,9 @@ def run(args: argparse.Namespace) -> int:
         cells = [f'{v:16.4f}' if i < 2 else f'{v * 1e6:16.4f}' for i, v in enumerate(row)]
         print('  '.join(cells))
     print(f'(harmonics m = {curve.harmonics}; nonlinear criterion: {curve.criterion.value})')
+    for name in names[2:]:
+        _note_beyond_bound(name, curve.torque, columns[name], config.input.max_preload, 1e-6, 'um',
+                           'input.max_preload')
     if args.out:
         with atomic_output(args.out) as tmp:
             np.savetxt(tmp, np.column_stack(list(columns.values())), delimiter=',',
@@ -126,6 +129,23 @@ def run(args: argparse.Namespace) -> int:
         preload_curve(curve, args.plot)
         print(f'wrote {args.plot}')
     return 0
+
+
+def _note_beyond_bound(method: str, torques: np.ndarray, values: np.ndarray, bound: float, unit_scale: float,
+                       unit: str, field: str) -> None:
+    """Print a note where a method's required preload is above what a preload command may be.
+
+    Args:
+        unit_scale: One displayed unit in SI (1e-6 for um).
+    """
+    over = np.flatnonzero(np.asarray(values) > bound)
+    if not over.size:
+        return
+    worst = over[np.argmax(np.asarray(values)[over])]
+    at = ', '.join(f'{t:g}' for t in np.asarray(torques)[over][:6]) + (', ...' if over.size > 6 else '')
+    print(f'note: {method} needs more than {field} = {bound / unit_scale:g} {unit} at T = {at} N m (up to '
+          f'{values[worst] / unit_scale:.4f} {unit}): the node and replays refuse such a preload command; '
+          f'raise {field} to use it')
 
 
 def parser_default_methods() -> str:
@@ -172,6 +192,12 @@ def _run_other_kind(args: argparse.Namespace, config, torques: np.ndarray, speed
     for row in rows:
         print('  '.join(f'{v * (1.0 if i < 2 else scale):16.4f}' for i, v in enumerate(row)))
     print(f'(nonlinear criterion: {args.criterion})')
+    table = np.array(rows)
+    for k, name in enumerate(names[2:], start=2):
+        # the N m preloads are commands bounded by input.max_torque (schema.command_bounds)
+        bound, field = (config.input.max_preload, 'input.max_preload') if unit == 'm' else \
+            (config.input.max_torque, 'input.max_torque')
+        _note_beyond_bound(name, table[:, 0], table[:, k], bound, 1.0 / scale, shown, field)
     if args.out:
         with atomic_output(args.out) as tmp:
             np.savetxt(tmp, np.array(rows), delimiter=',', header=','.join(names), comments='', fmt='%.10g')
