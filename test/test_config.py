@@ -238,3 +238,24 @@ def test_a_key_given_twice_is_refused(tmp_path: Path) -> None:
         load_config(path)
     assert '\n' not in str(err.value)
     assert load_config(overrides=['pinion.mass=2.0']).pinion.mass == 2.0  # one key is fine
+
+
+def test_replace_fields_checks_what_it_sets_and_the_whole() -> None:
+    """replace_fields sets only the given fields (sections it does not touch are kept as they
+    are, which the map's keys rely on) and still refuses a bad value or an inconsistent whole."""
+    from antibacklash_ros.config import replace_fields
+
+    base = load_config()
+    new = replace_fields(base, {'input.torque': 12, 'stiffness.pinion_pinion.mean': 6e8})
+    assert new.input.torque == 12.0 and isinstance(new.input.torque, float)
+    assert new.stiffness.pinion_pinion.mean == 6e8 and new.stiffness.rack_pinion is base.stiffness.rack_pinion
+    assert new.pinion is base.pinion and new == load_config(overrides=['input.torque=12',
+                                                                       'stiffness.pinion_pinion.mean=6e8'])
+    with pytest.raises(ConfigError, match='input.torque'):
+        replace_fields(base, {'input.torque': 'twelve'})
+    with pytest.raises(ConfigError, match='travel.minimum'):
+        replace_fields(base, {'travel.minimum': 1.0, 'travel.maximum': 0.5})
+    with pytest.raises(ConfigError, match='input.max_torque|input.torque'):
+        replace_fields(base, {'input.max_torque': 10.0})  # the torque in force (24) is above it
+    with pytest.raises(ConfigError, match='no_such'):
+        replace_fields(base, {'input.no_such': 1.0})

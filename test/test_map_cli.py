@@ -105,3 +105,16 @@ def test_a_csv_map_with_units(tmp_path: Path, capsys) -> None:
     rows = np.loadtxt(out, delimiter=',', skiprows=1)
     assert rows.shape == (4, len(header))
     assert (tmp_path / 'm.png').stat().st_size > 1000
+
+
+def test_a_large_map_says_what_it_prepares_before_its_progress(tmp_path: Path, capsys, monkeypatch) -> None:
+    """A map of 10^5 points was silent for a minute and a half before its first progress line."""
+    from antibacklash_ros.cli import map as map_cli
+
+    argv = ['map', '--set', 'integrator.method=rk4', '--vary', 'input.torque=0,3', '--scheduler', 'serial',
+            '--compute', 'dte', '--set', 'simulation.duration=0.02', '--out', str(tmp_path / 'm.csv')]
+    assert main(argv) == 0
+    assert 'preparing' not in capsys.readouterr().err
+    monkeypatch.setattr(map_cli, 'LARGE_MAP', 2)
+    assert main([*argv, '--fresh']) == 0
+    assert 'map: 2 points: preparing their runs' in capsys.readouterr().err

@@ -136,6 +136,38 @@ def test_keys_follow_every_input(tmp_path: Path) -> None:
     assert key != point_key(other, settings, fp)
 
 
+def test_keys_are_the_digest_of_the_whole_configuration_as_json(tmp_path: Path) -> None:
+    """The journal's key is sha256 of json.dumps({'config': to_mapping(config), 'files': ..., settings,
+    model}, sort_keys=True): made section by section now (with sections cached across points), it
+    must stay that text, or a journal would no longer match its own points (or two points match)."""
+    import hashlib
+
+    from antibacklash_ros.config import replace_fields, to_mapping
+
+    table = tmp_path / 'k.csv'
+    table.write_text('roll,stiffness\n0,5e8\n0.5,6e8\n')
+    base = load_config()
+    configs = [base, replace_fields(base, {'input.torque': 12.5, 'stiffness.phases': [0.0, 0.5, 0.25, 0.75]}),
+               replace_fields(base, {'stiffness.rack_pinion.model': 'table', 'stiffness.rack_pinion.table_file':
+                                     str(table)}),
+               replace_fields(base, {'errors.centre_distance': [1e-6, 0.0, -2e-6, 0.0], 'initial.speed': 1.5})]
+    settings, fp = MapSettings(), model_fingerprint()
+    for config in configs:
+        files = {}
+        if config.stiffness.rack_pinion.table_file:
+            name = config.stiffness.rack_pinion.table_file
+            files[name] = hashlib.sha256(Path(name).read_bytes()).hexdigest()
+        text = json.dumps({'config': to_mapping(config), 'files': files, 'settings': settings.to_mapping(),
+                           'model': fp}, sort_keys=True, allow_nan=True)
+        assert point_key(config, settings, fp) == hashlib.sha256(text.encode()).hexdigest()
+    assert len({point_key(c, settings, fp) for c in configs}) == len(configs)
+    # a table file that changes changes the key (its digest is cached per version of the file)
+    before = point_key(configs[2], settings, fp)
+    time.sleep(0.01)
+    table.write_text('roll,stiffness\n0,5e8\n0.5,6.5e8\n')
+    assert point_key(configs[2], settings, fp) != before
+
+
 def test_parquet_table_units_and_metadata(tmp_path: Path) -> None:
     proc = _cli(['map', '--set', 'integrator.method=rk4', '--vary', 'input.torque=0,2', '--scheduler', 'serial',
                  '--out', 'm.parquet', '--compute', 'min-preload'], tmp_path)

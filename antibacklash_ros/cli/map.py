@@ -31,6 +31,10 @@ IGNORED_ALWAYS = ('node.', 'topics.', 'input.max_torque', 'input.max_preload', '
 """Fields no map point reads (the node's pacing, topic names, command bounds)."""
 DTE_ONLY = ('simulation.duration', 'simulation.output_interval', 'input.torque_rise_time')
 """Fields only the DTE run reads (the bisection has its own run length and a step torque)."""
+LARGE_MAP = 10_000
+"""Points from which the map says how long their preparation takes before its progress line."""
+PREPARE_SECONDS = 1.5e-4
+"""Preparation of a point (its configuration and keys) [s], measured: 100 000 points in 13-15 s."""
 GAP_ERROR_FIELDS = ('errors.runout', 'errors.runout_phase', 'errors.spacing_sigma', 'errors.spacing_seed',
                     'errors.layout_angle', 'errors.samples')
 """Fields that act only through the gap errors of the integrator."""
@@ -261,6 +265,9 @@ def run(args: argparse.Namespace) -> int:
     journal = Journal(journal_path(out), fresh=args.fresh)
     if journal.dropped:
         print(f'antibacklash map: note: dropped {journal.dropped} unfinished line(s) of {journal.path}',
+              file=sys.stderr)
+    if len(points) >= LARGE_MAP:
+        print(f'map: {len(points)} points: preparing their runs (about {len(points) * PREPARE_SECONDS:.0f} s)',
               file=sys.stderr)
     compiled = warm_cache()
     executor = make_executor(args.scheduler, args.workers)

@@ -14,6 +14,8 @@ the chunking, the worker or the order, which the tests check bit for bit).
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -91,21 +93,71 @@ def model_fingerprint() -> str:
 
 def _file_digest(name: str) -> str:
     try:
+        stat = Path(name).stat()
+    except OSError:
+        return 'unreadable'
+    return _file_digest_of(name, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _file_digest_of(name: str, mtime_ns: int, size: int) -> str:
+    """The file's digest, read once per version of it (not once per point)."""
+    try:
         return hashlib.sha256(Path(name).read_bytes()).hexdigest()
     except OSError:
         return 'unreadable'
 
 
+_SECTION_TEXT: dict[int, tuple[Any, str]] = {}
+"""JSON text of configuration sections by ``id`` (each held with its section, so the id stays its)."""
+
+
+def _section_text(section: Any) -> str:
+    """JSON of one configuration section as ``json.dumps(to_mapping(config), sort_keys=True)``
+    writes it inside the whole. The points of a map share most section objects (replace_fields
+    keeps the ones it does not change), so each is written once."""
+    held = _SECTION_TEXT.get(id(section))
+    if held is not None and held[0] is section:
+        return held[1]
+    if len(_SECTION_TEXT) >= 1 << 16:
+        _SECTION_TEXT.clear()
+    text = json.dumps(to_mapping(section), sort_keys=True, allow_nan=True)
+    _SECTION_TEXT[id(section)] = (section, text)
+    return text
+
+
+_CONFIG_SLOT = '\x00config'
+"""Stands for the configuration in the key's JSON until its text is put in (JSON writes it as
+a \\u0000 escape, which no other value of a key holds)."""
+
+
+@functools.lru_cache(maxsize=1)
+def _section_names() -> tuple[tuple[str, str], ...]:
+    from antibacklash_ros.config import Config
+
+    return tuple((n, json.dumps(n)) for n in sorted(f.name for f in dataclasses.fields(Config)))
+
+
+def _config_text(config: Config) -> str:
+    return '{' + ', '.join([f'{quoted}: {_section_text(getattr(config, n))}' for n, quoted in _section_names()]) + '}'
+
+
 def _digest(config: Config, extra: dict[str, Any]) -> str:
-    data = to_mapping(config)
+    """sha256 of ``json.dumps({'config': to_mapping(config), 'files': ..., **extra}, sort_keys=True,
+    allow_nan=True)`` (the journal's key format), the configuration's text made section by section
+    (a 10^5-point map spent a minute here before its first point; ``test_map_resume`` holds the
+    text to that formula)."""
     files = {}
-    for section in (data['stiffness']['pinion_pinion'], data['stiffness']['rack_pinion']):
-        if section['table_file']:
-            files[section['table_file']] = _file_digest(section['table_file'])
-    if data['errors']['spacing_file']:
-        files[data['errors']['spacing_file']] = _file_digest(data['errors']['spacing_file'])
-    text = json.dumps({'config': data, 'files': files, **extra}, sort_keys=True, allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()
+    for mesh in (config.stiffness.pinion_pinion, config.stiffness.rack_pinion):
+        if mesh.table_file:
+            files[mesh.table_file] = _file_digest(mesh.table_file)
+    if config.errors.spacing_file:
+        files[config.errors.spacing_file] = _file_digest(config.errors.spacing_file)
+    text = json.dumps({'config': _CONFIG_SLOT, 'files': files, **extra}, sort_keys=True, allow_nan=True)
+    slot = json.dumps(_CONFIG_SLOT)
+    if text.count(slot) != 1:
+        raise RuntimeError('a map key holds the configuration placeholder twice')
+    return hashlib.sha256(text.replace(slot, _config_text(config)).encode()).hexdigest()
 
 
 def point_key(config: Config, settings: MapSettings, fingerprint: str) -> str:
