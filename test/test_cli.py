@@ -278,3 +278,14 @@ def test_min_preload_notes_a_result_the_preload_commands_cannot_reach(capsys: py
     notes = [line for line in capsys.readouterr().out.splitlines() if line.startswith('note:')]
     assert len(notes) == 1 and 'static' in notes[0] and 'input.max_preload = 2 um' in notes[0], notes
     assert 'T = 48 N m' in notes[0] and '24' not in notes[0].split('(')[0]
+
+
+def test_a_negative_number_in_exponent_form_is_a_value_not_an_option(capsys: pytest.CaptureFixture[str]) -> None:
+    """argparse (3.11) read -1e-6 as an option: '--preload -1e-6' said 'expected one argument'."""
+    assert main(['simulate', '--preload', '-1e-6', '--duration', '1e-3']) == 2
+    err = capsys.readouterr().err
+    assert 'preload.delta1 = -1e-06: out of range' in err and 'expected one argument' not in err, err
+    assert main(['simulate', '--torque', '-2.4e1', '--duration', '1e-3']) == 0
+    reverse = capsys.readouterr().out
+    assert main(['simulate', '--torque=-24', '--duration', '1e-3']) == 0
+    assert capsys.readouterr().out == reverse

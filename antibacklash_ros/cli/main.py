@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 import warnings
 from contextlib import contextmanager
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from antibacklash_ros.cli.common import CliError, terminate_as_interrupt
 from antibacklash_ros.config import ConfigError
@@ -35,9 +36,21 @@ SUBCOMMAND_MODULES = (
 sets ``func(args) -> int`` as the parser default."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, with ``-1e-6`` read as a negative number, as ``-1`` and ``-1.5`` are
+    (Python 3.11's argparse took it for an option: ``--preload -1e-6`` said "expected one
+    argument"). Subcommand parsers are of the class of their parent."""
+
+    NEGATIVE_NUMBER = re.compile(r'^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$')
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = self.NEGATIVE_NUMBER
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every available subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='antibacklash',
         description='Digital twin of a three-pinion, one-rack antibacklash mechanism and the conventional '
         'designs beside it (SI units).',
