@@ -62,11 +62,41 @@ def test_a_late_tick_catches_up_at_most_the_backlog_and_counts_an_overrun():
     done = []
     clock.now += 0.2
     pacer.tick(done.append)
-    assert done == [0.05]
+    assert sum(done) == pytest.approx(0.05, rel=1e-12)
+    assert max(done) == pytest.approx(MAX_CHUNK_PERIODS * 1e-3)  # in calls of at most 8 periods
     assert pacer.total_overruns == 1
     assert pacer.total_dropped == pytest.approx(0.15)
     window = pacer.window()
     assert window.overruns == 1 and window.sim_time == pytest.approx(0.05)
+
+
+@pytest.mark.parametrize('factor', [0.0, 1.0, 4.0])
+def test_a_stop_ends_a_long_tick_after_its_current_call(factor):
+    """A slow tick (here 0.2 s simulated owed, a second or more of wall time where each step is
+    walked) ends after the call it is in when the node stops: SIGTERM waited for all of it."""
+    clock, pacer = make(factor, backlog=0.2)
+    calls = []
+
+    def advance(duration):
+        calls.append(duration)
+        clock.now += 2e-4  # integrating takes time (the budget of RTF 0 lasts several calls)
+
+    clock.now += 0.2
+    done = pacer.tick(advance, stop=lambda: len(calls) >= 2)
+    assert len(calls) == 2 and done == pytest.approx(sum(calls))
+    clock.now += 0.2
+    calls.clear()
+    pacer.tick(advance, stop=lambda: False)
+    assert len(calls) > 2  # not stopped: the whole tick
+
+
+def test_a_usual_tick_is_one_call():
+    clock, pacer = make(1.0)
+    calls = []
+    for _ in range(5):
+        clock.now += 1.1e-3
+        pacer.tick(calls.append, stop=lambda: True)
+    assert calls == pytest.approx([1.1e-3] * 5)
 
 
 def test_a_restart_owes_nothing_for_the_pause():

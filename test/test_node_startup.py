@@ -146,6 +146,44 @@ def test_sigterm_is_a_clean_shutdown(tmp_path):
     assert 'Traceback' not in twin.log()
 
 
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_during_a_long_table_build_ends_the_start_there(tmp_path, signum):
+    """At integrator.time_step 1e-7 the start's tables take 20-40 s here: a SIGTERM or Ctrl-C
+    a second into them waited for all of them, then logged 'integrator ready' into a shut-down
+    context ('Failed to publish log message to rosout'). It now ends between two tables."""
+    twin = TwinProcess(['-p', 'node.publish_rate:=200.0', '-p', 'node.status_period:=0.0',  # wave stiffness
+                        '-p', 'integrator.time_step:=1e-7'], tmp_path / 'twin.log')
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and twin.alive() and 'the integrator' not in twin.log():
+            time.sleep(0.05)
+        time.sleep(1.0)
+        assert 'integrator ready' not in twin.log()  # still building: the case under test
+        twin.proc.send_signal(signum)
+        try:
+            status = twin.proc.wait(15)  # one table at most (the one on the builder thread)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'still running 15 s after the signal:\n{twin.dump_stacks()}')
+    finally:
+        twin.stop()
+    log = twin.log()
+    assert status == 0, log
+    assert 'integrator ready' not in log and 'rosout' not in log and 'Traceback' not in log, log
+
+
+def test_a_runge_kutta_integrator_builds_no_tables_at_its_start():
+    """integrator.method rk4 takes no tables; its start built them all the same (37 s at 1e-7)."""
+    from antibacklash_ros.config import load_config
+    from antibacklash_ros.model.simulator import Simulator
+
+    sim = Simulator.from_config(load_config(overrides=['integrator.method=rk4', 'integrator.time_step=1e-6']))
+    sim.prepare_start_tables()
+    assert sim._tables is None
+    exponential = Simulator.from_config(load_config(overrides=['integrator.time_step=1e-6']))
+    exponential.prepare_start_tables()
+    assert exponential._tables is not None and exponential._tables.count > 1  # what it is not for rk4
+
+
 def test_no_orphan_when_the_parent_is_killed(tmp_path):
     """A launcher killed with SIGKILL cannot stop its children: the twin ends with it anyway."""
     pid_file = tmp_path / 'twin.pid'
@@ -303,3 +341,42 @@ def test_a_ctrl_c_that_python_wraps_while_the_node_loads_is_still_quiet(monkeypa
         assert startup.main([]) == 0
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.filterwarnings('ignore::pytest.PytestUnraisableExceptionWarning')  # the lost SystemExit
+def test_a_ctrl_c_lost_in_a_callback_while_the_node_loads_still_ends_the_start(monkeypatch):
+    """A Ctrl-C 0.3 s into the start landed in importlib's module-lock weakref callback: the
+    SystemExit was printed as "Exception ignored in ... cb" and lost, and the node started and
+    ran on (CI: test_ctrl_c_at_any_moment_of_the_start_is_clean[0.3], status None)."""
+    import types
+    import weakref
+
+    started = []
+
+    class Loading(types.ModuleType):
+        def __getattr__(self, name):
+            if name != 'run':
+                raise AttributeError(name)
+
+            class Lock:
+                pass
+
+            def callback(ref):
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.2)  # the handler runs here, inside the weakref callback
+
+            lock = Lock()
+            ref = weakref.ref(lock, callback)
+            del lock  # the callback runs (and swallows what the handler raises)
+            assert ref() is None
+            return lambda argv: started.append(argv) or 5
+
+    monkeypatch.setitem(sys.modules, 'antibacklash_ros.node.twin_node', Loading('twin_node'))
+    monkeypatch.setattr(startup, 'end_with_parent', lambda: None)
+    monkeypatch.setattr(startup, '_quiet_exit', [])
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        assert startup.main([]) == 0
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert started == []

@@ -310,18 +310,29 @@ class TableSet:
             if self.slot_of[other] < 0 and other not in self._pending:
                 self._pending[other] = _BUILDER.submit(lambda other=other: self._build(other))
 
-    def prepare(self, codes: Iterable[int]) -> None:
+    def prepare(self, codes: Iterable[int], stop: Callable[[], bool] | None = None) -> None:
         """Build now the tables of ``codes`` not built yet, on this thread and the builder's at
-        once (the compiled builders release the GIL: two cores halve the wait)."""
+        once (the compiled builders release the GIL: two cores halve the wait); ``stop`` as
+        :meth:`finish_prefetch`."""
         for code in codes:
             if self.slot_of[code] < 0 and code not in self._pending:
                 self._pending[code] = _BUILDER.submit(lambda code=code: self._build(code))
-        self.finish_prefetch()
+        self.finish_prefetch(stop)
 
-    def finish_prefetch(self) -> None:
+    def finish_prefetch(self, stop: Callable[[], bool] | None = None) -> None:
         """Install every table :meth:`prefetch` started (waiting for them); those still queued
-        are built here, oldest first, while the builder thread takes the newest."""
+        are built here, oldest first, while the builder thread takes the newest.
+
+        Args:
+            stop: Asked between tables: True cancels those not started (a node shutting down
+                during its start; each is built again when a run needs it).
+        """
         for code in list(self._pending):
+            if stop is not None and stop():
+                for other in list(self._pending):
+                    if self._pending[other].cancel():
+                        del self._pending[other]
+                return
             self.add(code)
 
     def kernel_tables(self) -> tuple[np.ndarray, ...]:
@@ -939,10 +950,11 @@ class Simulator:
             effort=effort,
         )
 
-    def prepare_start_tables(self) -> None:
+    def prepare_start_tables(self, stop: Callable[[], bool] | None = None) -> None:
         """Build now the tables of the contact states a run is likely to enter first (a node's
         start, so that its first ticks find them), states a tick may cross several of, too soon
-        for a build beside the run:
+        for a build beside the run (none for ``method`` rk4, which takes no tables; ``stop`` as
+        :meth:`TableSet.finish_prefetch`):
 
         - those next to the current one (:meth:`TableSet.neighbours`);
         - every combination of meshes in the backlash or on the drive flank
@@ -950,6 +962,8 @@ class Simulator:
         - those next to the states where an end stop next to the current one is entered or left:
           the impact on a stop unloads a mesh at once.
         """
+        if self.method == 'rk4':
+            return  # it built them all the same: 37 s at integrator.time_step 1e-7
         tables, _ = self._prepare_tables(self._roll())
         code = contact_code(self._cs)
         tables.prefetch(code)
@@ -958,7 +972,7 @@ class Simulator:
         for other in tables.neighbours(code):
             if np.any((contact_of_code(other, self._cs.size) != self._cs) & stops):
                 codes += tables.neighbours(other)
-        tables.prepare(codes)
+        tables.prepare(codes, stop)
 
     def applied_rack_force(self) -> float:
         """Force the load applies to the rack now [N] (end stops not included)."""

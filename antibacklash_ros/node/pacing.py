@@ -164,12 +164,16 @@ class Pacer:
         self.real_time_factor = float(real_time_factor)
         self._clear_window(self._clock())
 
-    def tick(self, advance: Callable[[float], object]) -> float:
+    def tick(self, advance: Callable[[float], object], stop: Callable[[], bool] | None = None) -> float:
         """Integrate what this tick owes by calling ``advance(duration_s)``.
 
         Args:
             advance: Integrates the given simulated time [s]; may be called
-                several times (real-time factor 0) or not at all.
+                several times (real-time factor 0, or more owed than ``MAX_CHUNK_PERIODS``
+                periods) or not at all.
+            stop: Asked between calls: True ends the tick there (a node shutting down does not
+                finish seconds of a slow tick first; the simulator's chunks are exact, so a tick
+                cut into calls takes the steps of one).
 
         Returns:
             The simulated time integrated in this tick [s].
@@ -192,9 +196,15 @@ class Pacer:
                 self._dropped += owed - self.max_backlog
                 self.total_dropped += owed - self.max_backlog
                 owed = self.max_backlog
-            if owed > 0:
-                advance(owed)
-            done = owed
+            done = 0.0
+            longest = MAX_CHUNK_PERIODS * self.period * self.real_time_factor
+            while done < owed:
+                # the rest in one call when it is short (the usual tick: one call of what it owes)
+                chunk = owed - done if owed - done <= longest else longest
+                advance(chunk)
+                done += chunk
+                if stop is not None and done < owed and stop():
+                    break
         else:
             done = 0.0
             deadline = now + BUDGET_FRACTION * self.period
@@ -206,7 +216,7 @@ class Pacer:
                 advance(chunk)
                 done += chunk
                 after = self._clock()
-                if done >= self.max_backlog or after >= deadline:
+                if done >= self.max_backlog or after >= deadline or (stop is not None and stop()):
                     break
                 spent = after - before
                 before = after

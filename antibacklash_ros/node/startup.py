@@ -183,5 +183,9 @@ def main(args: Sequence[str] | None = None) -> int:
         if _quiet_exit:
             return 0
         raise
-
+    if _quiet_exit:
+        # the SystemExit was raised inside a callback from C while the modules loaded (importlib's
+        # module-lock weakref callback: "Exception ignored in ... cb"), printed and lost: the node
+        # would start after the Ctrl-C that should have ended it
+        return 0
     return run(list(sys.argv if args is None else args))

@@ -291,7 +291,11 @@ class AntibacklashTwin(Node):
             self._sim.advance(WARM_UP)
             self._sim.snapshot()  # its compiled code too
         self._sim.reset()
-        self._sim.prepare_start_tables()
+        self._sim.prepare_start_tables(stop=lambda: not self.context.ok())
+        if not self.context.ok():
+            # SIGTERM or Ctrl-C during the start (rclpy shut the context down): end now, and log
+            # nothing more (rosout is gone: 'Failed to publish log message to rosout')
+            raise ExternalShutdownException
         self.get_logger().info(f'integrator ready in {time.monotonic() - start:.1f} s')
 
     def _namesake_count(self) -> int:
@@ -670,13 +674,15 @@ class AntibacklashTwin(Node):
             inputs = self._inputs_for_tick(stamp_ns)
             self._layout.apply(sim, inputs.torque, inputs.rack_force, inputs.preload)
             try:
-                self._pacer.tick(sim.advance)
+                self._pacer.tick(sim.advance, self._stop.is_set)
             except DivergedError as err:
                 self._diverged_reason = str(err)
                 self.get_logger().error(f'{err}; outputs stopped: ~/reset starts again from the initial state with '
                                         f'the commands of the parameters (if those diverged too, set others first)')
                 self._publish_diagnostics()
             else:
+                if self._stop.is_set():
+                    return  # stopped inside the tick: nothing more is published
                 self._publish(inputs, stamp_ns)
         if now < self._grace_end and now >= self._next_namesake_check:
             self._next_namesake_check = now + NAMESAKE_CHECK
