@@ -222,3 +222,41 @@ def test_a_clock_that_jumps_back_does_not_stretch_the_hold(tmp_path):
     finally:
         probe.close()
         assert proc.stop() == 0, proc.log()
+
+
+def test_use_sim_time_without_a_clock_is_said_in_the_diagnostics(tmp_path):
+    """use_sim_time with no /clock holds ROS time at 0: the stamps are 0 and the command timeout
+    cannot expire, while the twin ticks on. The diagnostics said 'running' (OK); they now warn,
+    the log says it once, and the warning goes once a /clock runs."""
+    from rosgraph_msgs.msg import Clock
+
+    ns_ = '/noclock'
+    name = f'{ns_}/antibacklash_twin: simulation'
+    probe = Probe()
+    diag = probe.record(DiagnosticArray, '/diagnostics', keep=20)
+    proc = TwinProcess([*CONSTANT_STIFFNESS, '-r', f'__ns:={ns_}', '-p', 'use_sim_time:=true',
+                        '-p', 'node.publish_rate:=200.0', '-p', 'node.status_period:=0.0',
+                        '-p', 'node.diagnostics_period:=0.1', '-p', 'input.command_timeout:=0.3'],
+                       tmp_path / 'twin.log')
+
+    def mine():
+        return [s for m in diag.since(0) for s in m.status if s.name == name]
+
+    try:
+        assert probe.spin_until(lambda: len(mine()) > 3 or not proc.alive(), 60.0), proc.log()
+        last = mine()[-1]
+        assert last.level == last.WARN and 'no /clock received' in last.message, last.message
+        assert 'command timeout cannot expire' in last.message
+        clock_pub = probe.node.create_publisher(Clock, '/clock', 10)
+        clock = {'t': 7_000_000_000}
+
+        def tick_clock() -> None:
+            clock['t'] += 5_000_000
+            clock_pub.publish(Clock(clock=Time(sec=clock['t'] // 10**9, nanosec=clock['t'] % 10**9)))
+
+        probe.node.create_timer(0.005, tick_clock)
+        assert probe.spin_until(lambda: '/clock' not in mine()[-1].message, 10.0), mine()[-1].message
+        assert proc.log().count('no /clock received') == 1, proc.log()
+    finally:
+        probe.close()
+        assert proc.stop() == 0, proc.log()

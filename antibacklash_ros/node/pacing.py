@@ -99,6 +99,38 @@ def pacing_notes(window: PacingWindow, real_time_factor: float, tick_rate: float
     return notes
 
 
+def clock_notes(sim_time_active: bool, ros_now_ns: int, previous_ns: int | None, timeout_enabled: bool) -> list[str]:
+    """What the diagnostics say of ROS time under ``use_sim_time`` (nothing without it).
+
+    The twin ticks on the steady clock whatever ROS time does, but stamps its outputs and runs
+    the command timeout on ROS time: with no ``/clock``, or one that stopped, the stamps stand
+    still and the timeout cannot expire, which looks like a running twin otherwise.
+
+    Args:
+        sim_time_active: ``use_sim_time`` is on and the twin does not publish ``/clock`` itself.
+        ros_now_ns: ROS time now [ns].
+        previous_ns: ROS time at the previous report [ns] (None for the first).
+        timeout_enabled: ``input.command_timeout`` is on.
+
+    >>> clock_notes(True, 0, None, True)
+    ['use_sim_time: no /clock received (ROS time 0): output stamps 0, the command timeout cannot expire']
+    >>> clock_notes(True, 5_000_000_000, 5_000_000_000, False)
+    ['use_sim_time: /clock stands at 5 s: output stamps stand still']
+    >>> clock_notes(False, 0, 0, True)
+    []
+    """
+    if not sim_time_active:
+        return []
+    consequence = 'the command timeout cannot expire' if timeout_enabled else ''
+    if ros_now_ns == 0:
+        what = 'no /clock received (ROS time 0): output stamps 0'
+    elif previous_ns is not None and ros_now_ns == previous_ns:
+        what = f'/clock stands at {ros_now_ns * 1e-9:.9g} s: output stamps stand still'
+    else:
+        return []
+    return [f'use_sim_time: {what}' + (f', {consequence}' if consequence else '')]
+
+
 class Pacer:
     """Turns steady-clock ticks into simulated durations.
 

@@ -77,7 +77,7 @@ from antibacklash_ros.node.commands import (
 )
 from antibacklash_ros.node.layout import URDF_KIND, NodeLayout, urdf_joint_names
 from antibacklash_ros.node.messages import OutputMessages, stamp, status_line
-from antibacklash_ros.node.pacing import Pacer, pacing_notes
+from antibacklash_ros.node.pacing import Pacer, clock_notes, pacing_notes
 from antibacklash_ros.node.parameters import coerce, coerce_parameter, descriptor, from_ros, to_ros
 from antibacklash_ros.node.qos import APPLIED_QOS, COMMAND_QOS, OUTPUT_QOS, SERVICE_QOS
 
@@ -168,6 +168,8 @@ class AntibacklashTwin(Node):
         self._paused = False
         self._diverged_reason = ''
         self._namesakes = 0
+        self._diagnostics_ros_ns: int | None = None  # ROS time at the last report (use_sim_time)
+        self._clock_warned = False
         self._failure: BaseException | None = None
         self._stop = threading.Event()
         self._waiting = 0  # callbacks waiting for the lock
@@ -782,6 +784,18 @@ class AntibacklashTwin(Node):
         preload = self._layout.preload
         return 0.0 if preload is None else get_command(self._sim, preload.name)
 
+    def _clock_notes(self) -> list[str]:
+        """:func:`clock_notes` of ROS time now; the first of a spell is logged too."""
+        clock = self.get_clock()
+        active = self._clock_pub is None and clock.ros_time_is_active
+        now = clock.now().nanoseconds if active else 0
+        notes = clock_notes(active, now, self._diagnostics_ros_ns, self._timeout.enabled)
+        self._diagnostics_ros_ns = now if active else None
+        if notes and not self._clock_warned:
+            self.get_logger().warning(notes[0])
+        self._clock_warned = bool(notes)
+        return notes
+
     def _diagnostic_status(self) -> DiagnosticStatus:
         window = self._pacer.window()
         snap: Snapshot = self._sim.snapshot()
@@ -807,6 +821,7 @@ class AntibacklashTwin(Node):
             if self._timed_out:
                 notes.append(f'command timeout ({self._timeout.timeout_ns * 1e-9:g} s): torque 0, '
                              'rack force 0')
+            notes.extend(self._clock_notes())
             if notes:
                 level = DiagnosticStatus.WARN
         if self._namesakes:
