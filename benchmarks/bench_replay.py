@@ -1,7 +1,9 @@
 """Replay and compare speed and peak memory: recorded seconds per CPU second, against bag length.
 
-Writes a bag of torque commands at 1 kHz (a sine about zero, so the torque reverses,
-sampled as a 1 kHz publisher would send it) into a temporary directory, replays it
+Writes a bag of torque commands at 1 kHz (a 0.5 Hz sine of 24 N m about ``--offset``, default
+0: about zero, so the torque reverses and the default preload keeps every mesh in contact;
+``--offset 24`` goes from 0 to 48 N m, where the teeth separate at the peaks), sampled as a
+1 kHz publisher would send it, into a temporary directory, replays it
 twice with ``antibacklash bag replay BAG --samples grid --rate 1000`` (outputs on the
 1 kHz grid, sqlite3) and compares the two replays with ``antibacklash bag compare
 REPLAYED1 REPLAYED2`` (no plot: the bags are read a block at a time). Every step runs
@@ -11,7 +13,7 @@ CPU time (``time.process_time``: the machine may be shared; wall time is given t
 the integrator's own time for the same simulated span and torque profile is given for
 reference. Run from the repository root::
 
-    . ./env.sh && .venv/bin/python benchmarks/bench_replay.py [--seconds 60 600] [--set FIELD=VALUE ...]
+    . ./env.sh && .venv/bin/python benchmarks/bench_replay.py [--seconds 60 600] [--offset 24] [--set FIELD=VALUE ...]
 """
 
 from __future__ import annotations
@@ -37,8 +39,9 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def _make(bag: Path, seconds: float, rate: float, overrides: list[str]) -> dict[str, float]:
-    """Write the bag of torque commands; time the integrator alone over the same span [s CPU]."""
+def _make(bag: Path, seconds: float, rate: float, offset: float, overrides: list[str]) -> dict[str, float]:
+    """Write the bag of torque commands; time the integrator alone over the same span [s CPU] and
+    say its regime (events located, smallest gap)."""
     import numpy as np
 
     from antibacklash_ros.bag.messages import float64, serialize
@@ -51,8 +54,10 @@ def _make(bag: Path, seconds: float, rate: float, overrides: list[str]) -> dict[
 
     config = load_config(None, overrides)
     topics = BagTopics.from_config(config)
+    # the offset is given: a sine's offset defaults to the torque held at its start, input.torque
+    # (24 N m), which made the benchmark's 'sine about zero' one from 0 to 48 N m until 2026-12-25
     scenario = scenario_from_mapping({'duration': seconds, 'rate': rate, 'torque': [
-        {'type': 'sine', 'start': 0.0, 'end': seconds, 'amplitude': 24.0, 'frequency': 0.5}]})
+        {'type': 'sine', 'start': 0.0, 'end': seconds, 'amplitude': 24.0, 'frequency': 0.5, 'offset': offset}]})
     commands = [c for c in scenario.commands(config, topics) if c.kind is CommandKind.TORQUE]
     sim = Simulator.from_config(config)
     sim.advance(0.001)  # compile and build tables outside the timing
@@ -69,12 +74,14 @@ def _make(bag: Path, seconds: float, rate: float, overrides: list[str]) -> dict[
         i = np.searchsorted(times, steps, side='right') - 1
         sim.advance_steps(steps.size, round(1e9 / rate / step_ns), np.where(i >= 0, values[np.maximum(i, 0)], 0.0))
     integrator = time.process_time() - start
+    counters, gap = sim.counters, float(sim.min_gap.min())
     with BagWriter(bag, Storage.SQLITE3) as out:
         conn = out.add_topic(topics.torque, MsgType.FLOAT64)
         for cmd in commands:
             out.write(conn, T0 + cmd.timestamp, serialize(float64(cmd.value), MsgType.FLOAT64))
     return {'integrator_cpu': integrator, 'time_step': config.integrator.time_step,
-            'method': config.integrator.method}
+            'method': config.integrator.method, 'events': counters['events'], 'walked': counters['walked'],
+            'min_gap': gap}
 
 
 def _cli(argv: list[str], overrides: list[str]) -> tuple[int, str, float, float, float]:
@@ -130,15 +137,16 @@ def _compare(first: Path, second: Path, overrides: list[str]) -> dict[str, float
 def _child(args: argparse.Namespace) -> dict[str, float]:
     paths = [Path(p) for p in args.paths]
     if args.child == 'make':
-        return _make(paths[0], args.seconds[0], args.rate, args.overrides)
+        return _make(paths[0], args.seconds[0], args.rate, args.offset, args.overrides)
     if args.child == 'replay':
         return _replay(paths[0], paths[1], args.rate, args.overrides)
     return _compare(paths[0], paths[1], args.overrides)
 
 
-def _run(step: str, paths: list[Path], seconds: float, rate: float, overrides: list[str]) -> dict[str, float]:
+def _run(step: str, paths: list[Path], seconds: float, rate: float, offset: float,
+         overrides: list[str]) -> dict[str, float]:
     cmd = [sys.executable, __file__, '--child', step, '--seconds', str(seconds), '--rate', str(rate),
-           *[str(p) for p in paths]]
+           '--offset', str(offset), *[str(p) for p in paths]]
     for item in overrides:
         cmd += ['--set', item]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
@@ -151,6 +159,8 @@ def main() -> int:
     parser.add_argument('--seconds', type=float, nargs='+', default=[60.0, 600.0],
                         help='recorded durations [s], each in its own processes (default 60 600)')
     parser.add_argument('--rate', type=float, default=1000.0, help='command and output rate [Hz] (default 1000)')
+    parser.add_argument('--offset', type=float, default=0.0, metavar='NM',
+                        help='torque the 24 N m sine is about [N m] (default 0: the torque reverses)')
     parser.add_argument('--set', dest='overrides', action='append', default=[], metavar='FIELD=VALUE')
     parser.add_argument('--child', choices=['make', 'replay', 'compare'], help=argparse.SUPPRESS)
     parser.add_argument('paths', nargs='*', help=argparse.SUPPRESS)
@@ -162,13 +172,16 @@ def main() -> int:
     for seconds in args.seconds:
         with tempfile.TemporaryDirectory(prefix='bench-replay-') as tmp:
             bag, first, second = (Path(tmp) / name for name in ('commands', 'replayed', 'replayed2'))
-            made = _run('make', [bag], seconds, args.rate, args.overrides)
-            replay = _run('replay', [bag, first], seconds, args.rate, args.overrides)
-            _run('replay', [bag, second], seconds, args.rate, args.overrides)
-            compared = _run('compare', [first, second], seconds, args.rate, args.overrides)
+            made = _run('make', [bag], seconds, args.rate, args.offset, args.overrides)
+            replay = _run('replay', [bag, first], seconds, args.rate, args.offset, args.overrides)
+            _run('replay', [bag, second], seconds, args.rate, args.offset, args.overrides)
+            compared = _run('compare', [first, second], seconds, args.rate, args.offset, args.overrides)
         r = {'seconds': seconds, **made, 'replay': replay, 'compare': compared}
         rows.append(r)
-        print(f'bench_replay: {seconds:.0f} s recorded at {args.rate:g} Hz ({replay["samples"]} samples, '
+        regime = (f'teeth separate: {r["events"]} events, smallest gap {r["min_gap"] * 1e6:.3f} um' if r['events']
+                  else f'full contact: smallest gap {r["min_gap"] * 1e6:.3f} um')
+        print(f'bench_replay: {seconds:.0f} s recorded at {args.rate:g} Hz, torque {args.offset:g} + 24 sin '
+              f'(pi t) N m ({regime}; {replay["samples"]} samples, '
               f'{replay["size_mb"]:.1f} MB), {r["method"]} h = {r["time_step"]:g} s: '
               f'replay {seconds / replay["cpu"]:.1f} recorded s per CPU s ({replay["cpu"]:.2f} s CPU, '
               f'{replay["wall"]:.2f} s wall, {replay["cpu"] / r["integrator_cpu"]:.2f} x the integrator alone, '
