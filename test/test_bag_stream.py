@@ -293,3 +293,21 @@ def test_a_run_of_commands_makes_the_events_of_one_command_at_a_time(timeout, se
         assert one.timeouts > 10  # the gaps above the timeout, the rejected stretch
     else:
         assert one.timeouts == 0
+
+
+def test_float64_commands_read_at_once_are_the_values_read_one_by_one():
+    """A run of Float64 commands is decoded in one numpy read where every message is 12 bytes,
+    one by one otherwise (a writer that pads), to the values of decode.float64 either way."""
+    import struct
+
+    from antibacklash_ros.bag import decode
+
+    values = [0.0, -24.0, 1e-300, math.pi, -0.0, 1e6, float('inf')]
+    plain = [b'\x00\x01\x00\x00' + struct.pack('<d', v) for v in values]
+    padded = [*plain[:3], plain[3] + b'\x00' * 4, *plain[4:]]  # one of 16 bytes
+    for datas in (plain, padded, [memoryview(d) for d in plain]):
+        got = decode.float64_values(datas)
+        assert got.dtype == np.float64 and got.flags.writeable
+        np.testing.assert_array_equal(got, [decode.float64(d) for d in datas])
+        assert [math.copysign(1, v) for v in got] == [math.copysign(1, v) for v in values]
+    assert decode.float64_values([]).size == 0

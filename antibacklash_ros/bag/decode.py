@@ -31,6 +31,18 @@ def float64(data: bytes | memoryview) -> float | None:
     return _F64.unpack_from(data, 4)[0]
 
 
+_F64_MESSAGE = np.dtype([('encapsulation', '<u4'), ('data', '<f8')])
+"""A little-endian Float64 of 12 bytes, as numpy reads it."""
+
+
+def float64_values(datas: list[bytes | memoryview]) -> np.ndarray:
+    """``data`` of many little-endian Float64 messages (each at least 12 bytes, starting with
+    :data:`LITTLE_ENDIAN`), as :func:`float64` reads each: at once where all are 12 bytes long."""
+    if datas and all(len(d) == 12 for d in datas):
+        return np.frombuffer(b''.join(datas), dtype=_F64_MESSAGE)['data'].copy()
+    return np.array([_F64.unpack_from(d, 4)[0] for d in datas], dtype=np.float64)
+
+
 def _string(data: bytes, at: int) -> tuple[str, int]:
     at += -(at - 4) % 4
     (n,) = _U32.unpack_from(data, at)

@@ -618,15 +618,16 @@ class BagScan:
         # With runs: the Float64 commands of one topic read since the last other command, as columns.
         run_roles = frozenset(r for r in COMMAND_ROLES if r.msgtype is MsgType.FLOAT64) if self.runs else frozenset()
         run_topic: str | None = None
-        run_t, run_v, run_i = array('q'), array('d'), array('q')
+        run_t, run_i = array('q'), array('q')
+        run_d: list[bytes | memoryview] = []  # the messages' bytes, decoded at once at the run's end
 
         def end_run() -> None:
-            nonlocal run_topic, run_t, run_v, run_i
+            nonlocal run_topic, run_t, run_d, run_i
             if run_topic is not None:
                 commands.append(CommandRun(_KIND_OF_ROLE[wanted[run_topic]], run_topic,
-                                           np.frombuffer(run_t, dtype=np.int64), np.frombuffer(run_v),
+                                           np.frombuffer(run_t, dtype=np.int64), decode.float64_values(run_d),
                                            np.frombuffer(run_i, dtype=np.int64)))
-                run_topic, run_t, run_v, run_i = None, array('q'), array('d'), array('q')
+                run_topic, run_t, run_d, run_i = None, array('q'), [], array('q')
 
         # The output series: after a message read straight from its bytes, the next ones of its
         # topic with its length wait in a batch, read at once where they match its layout.
@@ -736,7 +737,7 @@ class BagScan:
                     end_run()
                     run_topic = conn.topic
                 run_t.append(timestamp)
-                run_v.append(decode.float64(data))
+                run_d.append(data)
                 run_i.append(index)
                 continue
             batch = batches.get(role)
