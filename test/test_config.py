@@ -103,6 +103,54 @@ def test_bad_stiffness_table_is_rejected(tmp_path: Path) -> None:
                                                      f'stiffness.pinion_pinion.table_file={table}']))
 
 
+def _table_mechanism(table: Path, *extra: str) -> Mechanism:
+    return Mechanism.from_config(load_config(overrides=['stiffness.pinion_pinion.model=table',
+                                                        f'stiffness.pinion_pinion.table_file={table}', *extra]))
+
+
+def test_a_table_whose_spline_leaves_positive_stiffness_is_refused(tmp_path: Path) -> None:
+    """Rows of 1e7 and 1e9 N/m with a jump between them: the periodic cubic spline through them
+    overshoots to -9e7 N/m, which was simulated as it was (TE of kilometres, a min-preload search
+    that never ended), or failed as 'math domain error' where its mean went negative. Refused,
+    naming the field and the way out; linear interpolation of the same rows is positive and taken."""
+    table = tmp_path / 'k.csv'
+    table.write_text('fraction,k\n0,1e7\n0.1,1e7\n0.2,1e9\n0.5,1e9\n0.6,1e7\n0.7,1e7\n')
+    with pytest.raises(ConfigError, match=r'pinion_pinion.table_file.*goes to -[0-9.e+]+ N/m.*linear'):
+        _table_mechanism(table)
+    mech = _table_mechanism(table, 'stiffness.pinion_pinion.table_interpolation=linear')
+    u = (np.arange(10000) + 0.5) / 10000
+    assert mech.splines[0](u).min() == pytest.approx(1e7, rel=1e-6)  # the rows' own minimum, linear between them
+
+
+def test_a_table_row_one_cycle_on_must_repeat_the_first(tmp_path: Path) -> None:
+    """A row at fraction 1 is the first row one period on: a different value was dropped silently."""
+    table = tmp_path / 'k.csv'
+    table.write_text('0,4e8\n0.25,4e8\n0.5,4e8\n0.75,4e8\n1.0,8e8\n')
+    with pytest.raises(ConfigError, match=r'must repeat its stiffness.*8e\+08 against 4e\+08'):
+        _table_mechanism(table)
+    table.write_text('0,4e8\n0.25,5e8\n0.5,4e8\n0.75,5e8\n1.0,4e8\n')
+    assert _table_mechanism(table).mean_stiffness[0] == pytest.approx(4.5e8, rel=1e-3)
+
+
+def test_table_values_in_other_units_are_refused_or_warned_of(tmp_path: Path) -> None:
+    table = tmp_path / 'k.csv'
+    table.write_text('0,4.48e14\n0.25,4.48e14\n0.5,4.48e14\n0.75,4.48e14\n')
+    with pytest.raises(ConfigError, match='above 1e\\+12 N/m'):
+        _table_mechanism(table)
+    table.write_text('0,448\n0.25,448\n0.5,448\n0.75,448\n')  # N/um written as N/m
+    with pytest.warns(UserWarning, match='N/um needs a factor 1e6'):
+        _table_mechanism(table)
+
+
+def test_a_spline_dipping_below_every_row_is_warned_of(tmp_path: Path) -> None:
+    """Rows over a third of the cycle, extrapolated periodically: the cubic dips to 2.6e8 N/m
+    between 0.4 and 1.1 where every row is 4e8 or more."""
+    table = tmp_path / 'k.csv'
+    table.write_text('0.1,4e8\n0.2,5e8\n0.3,6e8\n0.4,5e8\n')
+    with pytest.warns(UserWarning, match=r'dips to 2\.[0-9]+e\+08 N/m.*below the smallest row'):
+        _table_mechanism(table)
+
+
 def test_wave_keeps_its_mean_and_contact_ratio() -> None:
     """The wave's mean is the configured mean; two pairs carry for eps - 1 of the cycle."""
     mech = Mechanism.from_config(load_config())

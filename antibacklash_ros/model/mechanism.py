@@ -113,7 +113,10 @@ def mesh_spline(mesh: MeshStiffnessConfig, config: Config, rack: bool) -> Period
     if isinstance(model, WaveStiffness):
         return model.spline(samples)
     if isinstance(model, TableStiffness):
-        return model.spline(samples, mesh.table_interpolation)
+        spline = model.spline(samples, mesh.table_interpolation)
+        model.check_interpolation(spline, f'stiffness.{"rack_pinion" if rack else "pinion_pinion"}.table_file '
+                                          f'{mesh.table_file}')
+        return spline
     return PeriodicSpline.from_samples(model.sample(samples))
 
 

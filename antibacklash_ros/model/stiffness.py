@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -214,6 +215,15 @@ class WaveStiffness:
         return np.interp(np.arange(n) / n, u_fine, k_fine, period=1.0)
 
 
+MAX_TABLE_STIFFNESS = 1e12
+"""Largest stiffness a table may give [N/m] (the bound of ``stiffness.*.mean``)."""
+LOW_TABLE_STIFFNESS = 1e5
+"""Below this a table's stiffness is more likely in N/um than in N/m: a warning [N/m]."""
+DIP_WARNING = 0.9
+"""A cubic spline through a table's rows that dips below this fraction of its smallest row is
+warned of (it is not the data: the rows are too sparse for a cubic where they change)."""
+
+
 @dataclass(frozen=True)
 class TableStiffness:
     """Stiffness from a table (e.g. finite-element results), interpolated periodically.
@@ -303,7 +313,37 @@ class TableStiffness:
         if span > 1.0 + 1e-9:
             raise ConfigError(f'{path}: the table spans {span:g} mesh cycles; give one cycle')
         if math.isclose(span, 1.0, rel_tol=0, abs_tol=1e-9):
+            if not math.isclose(k[-1], k[0], rel_tol=1e-6):
+                raise ConfigError(f'{path}: the last row, one mesh cycle after the first, must repeat its '
+                                  f'stiffness (the table is periodic): {k[-1]:g} against {k[0]:g} N/m')
             x, k = x[:-1], k[:-1]  # last row repeats the first, one period on
         if np.any(k <= 0):
             raise ConfigError(f'{path}: stiffness must be positive (N/m)')
+        if np.any(k > MAX_TABLE_STIFFNESS):
+            raise ConfigError(f'{path}: stiffness {k.max():g} N/m is above {MAX_TABLE_STIFFNESS:g} N/m (the bound of '
+                              'stiffness.*.mean); the column is in N/m')
+        if k.min() < LOW_TABLE_STIFFNESS:
+            warnings.warn(f'{path}: stiffness down to {k.min():g} N/m: mesh stiffness is 1e7-1e10 N/m; the column '
+                          'is in N/m (a table in N/um needs a factor 1e6)', stacklevel=2)
         return cls(x - math.floor(x[0]), k)
+
+    def check_interpolation(self, spline: PeriodicSpline, where: str) -> None:
+        """Refuse an interpolation of the rows that leaves positive stiffness (a cubic spline
+        through sparse rows with a jump overshoots: -9e7 N/m between rows of 1e7 and 1e9, which
+        the integrator took as it was: TE of kilometres); warn where it dips below every row by more
+        than 1 - :data:`DIP_WARNING`.
+
+        Raises:
+            ConfigError: Naming ``where`` (the table field) and the lowest value.
+        """
+        grid = (np.arange(spline.size * 16) + 0.5) / (spline.size * 16)
+        values = spline(grid)
+        lowest, at = float(values.min()), float(grid[np.argmin(values)])
+        if lowest <= 0.0:
+            raise ConfigError(f'{where}: the periodic cubic spline through the rows goes to {lowest:.3g} N/m at '
+                              f'{at:.4f} of a mesh cycle: add rows where it jumps, or set table_interpolation '
+                              'linear or previous')
+        if lowest < DIP_WARNING * float(self.stiffness.min()):
+            warnings.warn(f'{where}: the periodic cubic spline through the rows dips to {lowest:.3g} N/m at '
+                          f'{at:.4f} of a mesh cycle, {1 - lowest / self.stiffness.min():.0%} below the smallest row ({self.stiffness.min():g} N/m): '
+                          'table_interpolation linear follows the rows', stacklevel=2)
