@@ -343,7 +343,8 @@ class TableStiffness:
             raise ConfigError(f'{where}: the periodic cubic spline through the rows goes to {lowest:.3g} N/m at '
                               f'{at:.4f} of a mesh cycle: add rows where it jumps, or set table_interpolation '
                               'linear or previous')
-        if lowest < DIP_WARNING * float(self.stiffness.min()):
+        smallest = float(self.stiffness.min())
+        if lowest < DIP_WARNING * smallest:
             warnings.warn(f'{where}: the periodic cubic spline through the rows dips to {lowest:.3g} N/m at '
-                          f'{at:.4f} of a mesh cycle, {1 - lowest / self.stiffness.min():.0%} below the smallest row ({self.stiffness.min():g} N/m): '
-                          'table_interpolation linear follows the rows', stacklevel=2)
+                          f'{at:.4f} of a mesh cycle, {1 - lowest / smallest:.0%} below the smallest row '
+                          f'({smallest:g} N/m): table_interpolation linear follows the rows', stacklevel=2)
