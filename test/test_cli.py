@@ -289,3 +289,16 @@ def test_a_negative_number_in_exponent_form_is_a_value_not_an_option(capsys: pyt
     reverse = capsys.readouterr().out
     assert main(['simulate', '--torque=-24', '--duration', '1e-3']) == 0
     assert capsys.readouterr().out == reverse
+
+
+def test_min_preload_harmonic_balance_is_converged_by_default(tmp_path: Path) -> None:
+    """The full harmonic balance used the paper's m = 2 by default: 1.156 um at 24 N m where the
+    nonlinear bisection finds 1.883 um. By default it is now converged (m = 64, as `paper` runs
+    it) and within 1 % of the bisection; --harmonics still sets m for both."""
+    out = tmp_path / 'mp.csv'
+    assert main(['min-preload', '--methods', 'paper,harmonic,nonlinear', '--out', str(out)]) == 0
+    row = np.genfromtxt(out, delimiter=',', names=True)
+    assert float(row['harmonic']) == pytest.approx(float(row['nonlinear']), rel=0.01)
+    assert float(row['paper']) < 0.7 * float(row['nonlinear'])  # Eq. 8 as printed (m = 2) stays the paper's
+    assert main(['min-preload', '--methods', 'harmonic', '--harmonics', '2', '--out', str(out)]) == 0
+    assert float(np.genfromtxt(out, delimiter=',', names=True)['harmonic']) < 0.7 * float(row['nonlinear'])

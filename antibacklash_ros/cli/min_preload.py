@@ -58,7 +58,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help='speed(s) of pinion 1 [rad/s], same forms (default initial.speed)')
     parser.add_argument('--methods', default='static,paper,harmonic,nonlinear',
                         help=f'comma-separated subset of {",".join(METHODS)}')
-    parser.add_argument('--harmonics', type=int, default=2, help='harmonics m of Eq. 7 (default 2, as the paper)')
+    parser.add_argument('--harmonics', type=int, default=None,
+                        help='harmonics m of both harmonic methods (default: 2 for paper, as printed; 64 for '
+                        'harmonic, converged)')
     parser.add_argument('--criterion', choices=('steady', 'step'), default='steady',
                         help='nonlinear: judge the steady state only, or the torque-step transient too')
     parser.add_argument('--tolerance', type=float, default=5e-9, metavar='M', help='bisection tolerance [m]')
@@ -84,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     unknown = sorted(set(methods) - set(METHODS))
     if unknown or not methods:
         raise CliError(f'--methods {args.methods!r}: choose from {", ".join(METHODS)}')
-    if not 1 <= args.harmonics <= 512:
+    if args.harmonics is not None and not 1 <= args.harmonics <= 512:
         raise CliError(f'--harmonics {args.harmonics}: expected 1..512')
     kind = mechanism_kind(config)
     if kind is not MechanismKind.THREE_PINION:
@@ -114,7 +116,9 @@ def run(args: argparse.Namespace) -> int:
     for row in np.column_stack(list(columns.values())):
         cells = [f'{v:16.4f}' if i < 2 else f'{v * 1e6:16.4f}' for i, v in enumerate(row)]
         print('  '.join(cells))
-    print(f'(harmonics m = {curve.harmonics}; nonlinear criterion: {curve.criterion.value})')
+    used = [f'{name} m = {m}' for name, m in (('paper', curve.harmonics), ('harmonic', curve.full_harmonics))
+            if name in names]
+    print(f'({"; ".join([*used, f"nonlinear criterion: {curve.criterion.value}"])})')
     for name in names[2:]:
         _note_beyond_bound(name, curve.torque, columns[name], config.input.max_preload, 1e-6, 'um',
                            'input.max_preload')

@@ -101,8 +101,9 @@ class PreloadCurve:
         paper: Eq. 8 as printed [m], (n,).
         harmonic: Full harmonic balance [m], (n,).
         nonlinear: Nonlinear bisection [m], (n,).
-        harmonics: m used by ``paper`` and ``harmonic``.
+        harmonics: m used by ``paper``.
         criterion: Separation criterion used by ``nonlinear``.
+        full_harmonics: m used by ``harmonic``.
     """
 
     torque: np.ndarray
@@ -114,6 +115,14 @@ class PreloadCurve:
     nonlinear: np.ndarray | None
     harmonics: int
     criterion: SeparationCriterion
+    full_harmonics: int = 0
+
+
+PAPER_HARMONICS = 2
+"""m of Eq. 7-8 by default: the paper's."""
+FULL_HARMONICS = 64
+"""m of the full harmonic balance by default: converged for the paper's case to the nonlinear
+search (1.883 um at 24 N m, 1000 rpm; m = 2 gave 1.156 um, 16 gave 1.511 um)."""
 
 
 def min_preload_curve(
@@ -123,7 +132,7 @@ def min_preload_curve(
     methods: Sequence[CurveMethod | str] = ('static', 'harmonic', 'nonlinear'),
     progress: Callable[[float], None] | None = None,
     *,
-    harmonics: int = 2,
+    harmonics: int | None = None,
     criterion: SeparationCriterion | str = SeparationCriterion.STEADY,
     duration: float | None = None,
     settle: float = 0.01,
@@ -137,7 +146,8 @@ def min_preload_curve(
         speeds: Speeds of pinion 1 [rad/s]; ``[config.initial.speed]`` when None.
         methods: Any of ``'static'``, ``'paper'``, ``'harmonic'``, ``'nonlinear'``.
         progress: Called with the fraction done (0..1).
-        harmonics: m for the harmonic methods.
+        harmonics: m for both harmonic methods; None: :data:`PAPER_HARMONICS` for ``paper`` (as
+            printed) and :data:`FULL_HARMONICS` for ``harmonic`` (converged).
         criterion: ``'step'`` or ``'steady'`` for the nonlinear search.
         duration: Run length of the nonlinear search [s] (its default when None).
         settle: Settling time of the ``steady`` criterion [s].
@@ -147,6 +157,8 @@ def min_preload_curve(
         The curve; a method not in ``methods`` is None.
     """
     wanted = {CurveMethod(m) for m in methods}
+    paper_m = PAPER_HARMONICS if harmonics is None else harmonics
+    full_m = FULL_HARMONICS if harmonics is None else harmonics
     criterion = SeparationCriterion(criterion)
     mech = Mechanism.from_config(config)
     t_axis = np.atleast_1d(np.asarray(torques, dtype=float))
@@ -163,9 +175,9 @@ def min_preload_curve(
         if CurveMethod.STATIC in wanted:
             out[CurveMethod.STATIC][k] = static_min_preload(mech, t)
         if CurveMethod.PAPER in wanted:
-            out[CurveMethod.PAPER][k] = harmonic_balance(mech, t, s, harmonics, 'paper').min_preload
+            out[CurveMethod.PAPER][k] = harmonic_balance(mech, t, s, paper_m, 'paper').min_preload
         if CurveMethod.HARMONIC in wanted:
-            out[CurveMethod.HARMONIC][k] = harmonic_balance(mech, t, s, harmonics, 'full').min_preload
+            out[CurveMethod.HARMONIC][k] = harmonic_balance(mech, t, s, full_m, 'full').min_preload
         if CurveMethod.NONLINEAR in wanted:
             inner = None
             if progress is not None:
@@ -186,6 +198,7 @@ def min_preload_curve(
         paper=out[CurveMethod.PAPER],
         harmonic=out[CurveMethod.HARMONIC],
         nonlinear=out[CurveMethod.NONLINEAR],
-        harmonics=harmonics,
+        harmonics=paper_m,
         criterion=criterion,
+        full_harmonics=full_m,
     )
