@@ -307,3 +307,27 @@ def test_replace_fields_checks_what_it_sets_and_the_whole() -> None:
         replace_fields(base, {'input.max_torque': 10.0})  # the torque in force (24) is above it
     with pytest.raises(ConfigError, match='no_such'):
         replace_fields(base, {'input.no_such': 1.0})
+
+
+@pytest.mark.parametrize(('text', 'value'), [('1e-6', 1e-6), ('012', 10), ('08', 8.0), ('0x1A', 26), ('.5', 0.5),
+                                             ('-.inf', -math.inf), ('1:30', '1:30'), ('1_000e-9', '1_000e-9'),
+                                             ('0b101', '0b101'), ('12', 12), ('+3E+5', 3e5)])
+def test_numbers_are_read_as_rcl_reads_a_parameter_file(text: str, value: object) -> None:
+    """rcl takes an integer as strtol(base 0) does (012 octal, 0x hex) and a float as strtod does;
+    PyYAML's YAML 1.1 also read 1:30 as 90 and 1_000e-9 as 1e-6, which rcl keeps as text (the
+    node would refuse the file the command line ran)."""
+    import warnings
+
+    from antibacklash_ros.config.loader import safe_load_yaml
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        got = safe_load_yaml(text)
+    assert got == value and type(got) is type(value)
+    assert bool(caught) == (text == '012')  # an octal number is said: it is rarely meant
+
+
+@pytest.mark.parametrize('override', ['initial.speed=1:30', 'preload.delta1=1_000e-9'])
+def test_numbers_rcl_keeps_as_text_are_refused(override: str) -> None:
+    with pytest.raises(ConfigError, match='expected a number'):
+        load_config(overrides=[override])

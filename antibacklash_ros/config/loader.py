@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -192,11 +193,36 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+_INT, _FLOAT = 'tag:yaml.org,2002:int', 'tag:yaml.org,2002:float'
+_OCTAL = 'tag:antibacklash,2026:octal'
+# Numbers as rcl reads a parameter file (rcl_yaml_param_parser's get_value): an integer is what
+# strtol(base 0) takes whole (decimal, 0x hex, and 0-led octal: 012 is 10), else a float is what
+# strtod takes whole (1e-6, 08, .5, 1.) or .inf/.nan. YAML 1.1's other forms, which PyYAML reads
+# and rcl does not (1:30 = 90, 1_000e-9, 0b101), are text here as there.
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in (_INT, _FLOAT)]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(_OCTAL, re.compile(r'^[-+]?0[0-7]*[1-7][0-7]*$'), list('-+0'))
+_Loader.add_implicit_resolver(_INT, re.compile(r'^[-+]?(?:0+|[1-9][0-9]*|0[xX][0-9a-fA-F]+)$'),
+                              list('-+0123456789'))
 _Loader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$'),
-    list('-+0123456789'),
+    _FLOAT, re.compile(r'^(?:[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)'
+                       r'|\.(?:nan|NaN|NAN))$'),
+    list('-+0123456789.'),
 )
+
+
+def _construct_octal(loader: _Loader, node: yaml.ScalarNode) -> int:
+    """A 0-led integer, octal as rcl reads it (012 is 10), said once: it is rarely meant."""
+    text = loader.construct_scalar(node)
+    value = int(text, 8)
+    warnings.warn(f'{text} is the octal number {value}, as rcl reads a leading 0 (write {value}, or '
+                  f'{int(text, 10)} for the decimal)', stacklevel=2)
+    return value
+
+
+_Loader.add_constructor(_OCTAL, _construct_octal)
 
 
 def safe_load_yaml(text: str) -> Any:
@@ -229,12 +255,16 @@ def parse_override(text: str) -> tuple[str, Any]:
     if info.kind is float and isinstance(value, str):
         value = _float_or_text(value)
     if info.kind is tuple and isinstance(value, list):
-        # YAML 1.1 reads 1e-6 (no dot) as text.
+        # list items given as text that strtod reads (inf, nan)
         value = [_float_or_text(v) if isinstance(v, str) else v for v in value]
     return info.name, value
 
 
 def _float_or_text(text: str) -> float | str:
+    """A number where strtod (rcl) reads one whole (``inf``, ``nan`` too), else the text: Python's
+    float also takes ``1_000e-9``, which rcl keeps as text."""
+    if '_' in text:
+        return text
     try:
         return float(text)
     except ValueError:
