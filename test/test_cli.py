@@ -302,3 +302,13 @@ def test_min_preload_harmonic_balance_is_converged_by_default(tmp_path: Path) ->
     assert float(row['paper']) < 0.7 * float(row['nonlinear'])  # Eq. 8 as printed (m = 2) stays the paper's
     assert main(['min-preload', '--methods', 'harmonic', '--harmonics', '2', '--out', str(out)]) == 0
     assert float(np.genfromtxt(out, delimiter=',', names=True)['harmonic']) < 0.7 * float(row['nonlinear'])
+
+
+@pytest.mark.parametrize('argv', [['simulate', '--duration', '2e-3'], ['min-preload', '--methods', 'static']])
+def test_two_outputs_at_one_path_are_refused(argv: list[str], tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """--out same.png --plot same.png wrote the CSV, then the plot over it, and said it wrote both."""
+    same = tmp_path / 'same.png'
+    assert main([*argv, '--out', str(same), '--plot', str(same)]) == 2
+    err = capsys.readouterr().err
+    assert '--out and --plot both write' in err and not same.exists(), err

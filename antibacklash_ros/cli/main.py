@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import sys
 import warnings
 from contextlib import contextmanager
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from antibacklash_ros.cli.common import CliError, terminate_as_interrupt
@@ -96,6 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _distinct_outputs(args)
         with terminate_as_interrupt(), one_line_warnings(args.command):
             return int(args.func(args) or 0)
     except (ConfigError, CliError, ValueError, OSError) as err:
@@ -115,6 +118,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f'antibacklash {args.command}: interrupted', file=sys.stderr)
         return 130
+
+
+OUTPUT_OPTIONS = ('out', 'plot', 'bag')
+"""Options of the commands that name a file or bag they write."""
+
+
+def _distinct_outputs(args: argparse.Namespace) -> None:
+    """Refuse two outputs of one run at one path (``--out same.png --plot same.png`` wrote the
+    CSV, then the plot over it, and said it wrote both).
+
+    Raises:
+        CliError: Naming the options and the path.
+    """
+    seen: dict[str, str] = {}
+    for option in OUTPUT_OPTIONS:
+        if option == 'bag' and args.command == 'bag':
+            continue  # the bag tools' BAG is what they read
+        value = getattr(args, option, None)
+        if not value or not isinstance(value, str | Path):
+            continue
+        key = os.path.realpath(value)
+        if key in seen:
+            raise CliError(f'--{seen[key]} and --{option} both write {value}: give each its own path')
+        seen[key] = option
 
 
 if __name__ == '__main__':
