@@ -331,3 +331,14 @@ def test_numbers_are_read_as_rcl_reads_a_parameter_file(text: str, value: object
 def test_numbers_rcl_keeps_as_text_are_refused(override: str) -> None:
     with pytest.raises(ConfigError, match='expected a number'):
         load_config(overrides=[override])
+
+
+@pytest.mark.parametrize(('kind', 'field'), [('split_pinion', 'mechanism.split_pinion.preload_torque'),
+                                             ('dual_pinion', 'mechanism.dual_pinion.bias_torque')])
+def test_an_n_m_preload_in_a_configuration_obeys_the_rule_of_its_command(kind: str, field: str) -> None:
+    """The node refuses a preload command above input.max_torque for these kinds; the same value
+    in a configuration (the command at start) ran (5000 N m against 1000)."""
+    with pytest.raises(ConfigError, match=rf'{field} = 5000 N\*m: allowed \[0, 1000\]'):
+        load_config(overrides=[f'mechanism.kind={kind}', f'{field}=5000'])
+    assert load_config(overrides=[f'mechanism.kind={kind}', f'{field}=5000', 'input.max_torque=6000'])
+    assert load_config(overrides=[f'{field}=5000'])  # the three-pinion does not read it

@@ -611,6 +611,14 @@ def check_consistency(config: Config) -> None:
     # The initial commands obey the rule of every command (the node checks topics by it too).
     check_command('torque', config.input.torque, config.input, 'input.torque')
     check_command('preload', config.preload.delta1, config.input, 'preload.delta1')
+    # the N m preloads of the other kinds are torque commands pressing flanks together: [0, max_torque]
+    preload_torque = {'split_pinion': ('mechanism.split_pinion.preload_torque',
+                                       config.mechanism.split_pinion.preload_torque),
+                      'dual_pinion': ('mechanism.dual_pinion.bias_torque', config.mechanism.dual_pinion.bias_torque),
+                      }.get(config.mechanism.kind)
+    if preload_torque is not None and preload_torque[1] > config.input.max_torque:
+        raise ConfigError(f'{preload_torque[0]} = {preload_torque[1]:g} N*m: allowed [0, '
+                          f'{config.input.max_torque:g}] N*m (input.max_torque), as a preload command is')
     check_command('rack_force', config.load.force, config.input, 'load.force')
     if abs(config.integrator.time_step * 1e9 - config.integrator.time_step_ns) > 1e-6:
         raise ConfigError(
