@@ -257,7 +257,7 @@ def test_a_runaway_rack_stops_where_the_step_no_longer_resolves_its_meshes(
 def test_an_output_interval_between_steps_is_refused_naming_the_nearest(interval: str, nearest: str,
                                                                        capsys: pytest.CaptureFixture[str]) -> None:
     """Samples come after whole steps of 10 us: --interval 1.5e-5 was written every 2e-5 s without a word."""
-    assert main(['simulate', '--duration', '1e-3', '--interval', interval]) == 2
+    assert main(['simulate', '--duration', '1e-2', '--interval', interval]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'simulation.output_interval' in err[0] and nearest in err[0], err
 
@@ -312,3 +312,22 @@ def test_two_outputs_at_one_path_are_refused(argv: list[str], tmp_path: Path,
     assert main([*argv, '--out', str(same), '--plot', str(same)]) == 2
     err = capsys.readouterr().err
     assert '--out and --plot both write' in err and not same.exists(), err
+
+
+def test_the_simulate_summary_says_what_was_simulated_and_sampled(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """--duration 0.01 --interval 0.004 said 'simulated 0.008 s' (the last sample): it simulated
+    0.01 s and sampled 3 times; the TE range is the samples', the gap minima every step's."""
+    assert main(['simulate', '--duration', '0.01', '--interval', '0.004']) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith('simulated 0.01 s, 3 samples every 0.004 s (the last at 0.008 s)'), line
+    assert 'TE at the samples' in line and '(over every step)' in line
+
+
+@pytest.mark.parametrize(('argv', 'words'), [(['--duration', '1e-9'], 'shorter than one step'),
+                                             (['--duration', '0.01', '--interval', '0.1'], 'no sample after')])
+def test_a_run_with_nothing_to_sample_is_refused(argv: list[str], words: str,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """1e-9 s printed gaps of inf; an interval beyond the duration one sample and a separation."""
+    assert main(['simulate', *argv]) == 2
+    assert words in capsys.readouterr().err

@@ -74,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
         from antibacklash_ros.cli.bag import run_scenario_bag
 
         return run_scenario_bag(args, config, scenario)
+    _check_span(config)
     sim = Simulator.from_config(config)
     mech = sim.mechanism
     profile = _torque_profile(args, config, scenario)
@@ -109,12 +110,31 @@ def run(args: argparse.Namespace) -> int:
                             te_tex(mech.te_definition))
     gap = sim.min_gap + 0.0
     separated = ', '.join(m for m, g in zip(mech.mesh_names, gap, strict=True) if g < -1e-12) or 'none'
-    print(f'simulated {t_end:.6g} s, {samples} samples; TE {te_min * 1e6:.4f} .. {te_max * 1e6:.4f} um; '
-          f'min(delta + x) per mesh {np.array2string(gap * 1e6, precision=4)} um; separated meshes: {separated}')
+    # TE comes from the samples, the gaps' minima from every step (the kernel tracks them)
+    print(f'simulated {sim.time:.6g} s, {samples} samples every {config.simulation.output_interval:g} s '
+          f'(the last at {t_end:.6g} s); TE at the samples {te_min * 1e6:.4f} .. {te_max * 1e6:.4f} um; '
+          f'min(delta + x) per mesh {np.array2string(gap * 1e6, precision=4)} um (over every step); separated '
+          f'meshes: {separated}')
     for target in (args.out, args.plot):
         if target:
             print(f'wrote {target}')
     return 0
+
+
+def _check_span(config: Config) -> None:
+    """Refuse a run that ends before its first step or first sample after the start (it printed
+    a summary of nothing: gaps of inf, or one sample and a separation the CSV does not show).
+
+    Raises:
+        CliError: Naming the fields.
+    """
+    sim, h = config.simulation, config.integrator.time_step
+    if sim.duration < h * (1.0 - 1e-6):
+        raise CliError(f'simulation.duration = {sim.duration:g} s: shorter than one step, integrator.time_step '
+                       f'= {h:g} s')
+    if sim.output_interval > sim.duration * (1.0 + 1e-9):
+        raise CliError(f'simulation.output_interval = {sim.output_interval:g} s: longer than simulation.duration '
+                       f'= {sim.duration:g} s, no sample after the start')
 
 
 def _preload_label(mech, config) -> str:  # noqa: ANN001
