@@ -208,3 +208,25 @@ def test_identification_scenarios_are_valid_and_have_their_parts() -> None:
     preload = [(c.timestamp * 1e-9, c.value) for c in commands if c.kind is CommandKind.PRELOAD]
     assert preload[0] == (0.0, 0.0) and preload[-1][1] == 2e-6
     assert max(torque) == 24.0 and min(torque) == -24.0 and torque[-1] == 0.0
+
+
+def test_a_fit_that_cannot_follow_the_recording_fails(bags, tmp_path, capsys) -> None:
+    """A configuration at half the recording's speed: the replay stays far from the bag whatever the
+    stiffness, yet calibrate exited 0 with a 'calibrated configuration'. It now exits 1, says why,
+    and marks the file as no calibration."""
+    common = dict(CASES['contact'][0])
+    common['initial.speed'] = 0.5 * Config().initial.speed
+    out = tmp_path / 'cal.yaml'
+    status = main(['calibrate', str(bags['contact']), '--fit', 'stiffness.pinion_pinion.mean', '--quiet',
+                   '--max-iterations', '3', '--out', str(out), *_sets(common)])
+    captured = capsys.readouterr()
+    assert status == 1, captured.err
+    assert 'times the noise from the recording' in captured.err and 'calibrated configuration' not in captured.out
+    assert '# NOT A CALIBRATION' in out.read_text()
+
+
+def test_the_file_says_the_value_it_keeps_for_an_unidentifiable_field(fitted_contact) -> None:
+    """The header gave the fit's value of a field the file keeps at its start."""
+    _, _, out = fitted_contact
+    line = next(x for x in out.read_text().splitlines() if x.startswith('# backlash.rack_pinion'))
+    assert line.startswith(f'# backlash.rack_pinion: {Config().backlash.rack_pinion:.9g} m kept at the start'), line

@@ -378,7 +378,7 @@ class Calibration:
         for e in self.estimates:
             rel = e.stderr / abs(e.value) if e.value else math.inf
             lines.append(f'{e.name:<34} {e.start:>12.5g} {e.value:>12.5g} {e.stderr:>10.3g} {rel:>8.2%}  '
-                         f'{e.unit}' + ('' if e.identifiable else '  NOT IDENTIFIABLE'))
+                         f'{e.unit}' + ('' if e.identifiable else '  NOT IDENTIFIABLE: the start is kept'))
         if len(self.estimates) > 1:
             lines.append('correlation:')
             for i, e in enumerate(self.estimates):

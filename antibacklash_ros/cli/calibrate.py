@@ -6,7 +6,8 @@ Fits the chosen configuration fields by least squares over the replay residuals 
 errors, their correlations, the parameters the bag cannot identify (and what to record
 instead), the residual before and after, and writes the calibrated configuration as a ROS 2
 parameter file (``--out``) that the node (``--params-file``) and the command line (``--config``)
-read. Exit status 0, or 2 with one line for a bad bag or an ill-posed fit.
+read. Exit status 0; 1 when the fitted replay stays far from the recording (:data:`FIT_FAILED`); 2
+with one line for a bad bag or an ill-posed fit.
 """
 
 from __future__ import annotations
@@ -29,6 +30,12 @@ from antibacklash_ros.config import dump_ros_parameters
 
 if TYPE_CHECKING:
     import argparse
+
+
+FIT_FAILED = 100.0
+"""Normalised RMS of the fitted residuals (1 = the recording's noise) above which a fit is
+reported as failed, exit status 1: the replay does not follow the bag at all (a good fit ends
+near 1, a local minimum was seen at 7.5)."""
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -86,8 +93,15 @@ def run(args: argparse.Namespace) -> int:
     header = [f'# Calibrated by antibacklash calibrate from {source} (fitted: '
               f'{", ".join(e.name for e in result.estimates if e.identifiable)}).']
     for e in result.estimates:
-        header.append(f'# {e.name}: {e.value:.9g} +- {e.stderr:.3g} {e.unit} (start {e.start:.9g})'
-                      + ('' if e.identifiable else ' NOT IDENTIFIABLE: kept at the start'))
+        if e.identifiable:
+            header.append(f'# {e.name}: {e.value:.9g} +- {e.stderr:.3g} {e.unit} (start {e.start:.9g})')
+        else:  # the file keeps the start: say that value, and what the fit gave beside it
+            header.append(f'# {e.name}: {e.start:.9g} {e.unit} kept at the start, NOT IDENTIFIABLE (the fit gave '
+                          f'{e.value:.9g} +- {e.stderr:.3g})')
+    failed = result.after.rms > FIT_FAILED
+    if failed:
+        header.append(f'# NOT A CALIBRATION: the fitted replay is {result.after.rms:.3g} times the noise from the '
+                      'recording')
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -95,5 +109,11 @@ def run(args: argparse.Namespace) -> int:
     with atomic_output(out) as tmp:
         tmp.write_text('\n'.join(header) + '\n' + dump_ros_parameters(result.config), encoding='utf-8')
     print(result.report())
+    if failed:
+        print(f'antibacklash calibrate: error: the fitted replay stays {result.after.rms:.3g} times the noise from '
+              f'the recording (a fit follows it to about 1): the configuration does not describe this bag (its '
+              f'speed, mechanism, sensors or timing?); {out} is written for inspection, not as a calibration',
+              file=sys.stderr)
+        return 1
     print(f'calibrated configuration: {out}')
     return 0
