@@ -398,3 +398,67 @@ def test_compressed_and_split_bags_read_and_replay_as_the_plain_one(tmp_path, ca
     np.testing.assert_array_equal(got.dte.values, plain.dte.values)
     assert main(['bag', 'compare', str(copy), '--config', str(GOLDEN_CONFIG)]) == 0
     assert capsys.readouterr().out.rstrip().endswith('PASS')
+
+
+def stamped_behind(seconds):
+    """A machine bag whose joint states are stamped on a wall clock ``seconds`` behind the bag's."""
+    def change(topic, msgtype, t, data):
+        if topic == '/joint_states':
+            msg = deserialize(data, msgtype)
+            stamp = T0 + (t - first[0]) - round(seconds * 1e9)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            data = serialize(msg, msgtype)
+        return topic, msgtype, T0 + (t - first[0]), data
+    first = [None]
+    with Reader(DATA / 'offline_mcap') as reader:
+        first[0] = reader.start_time
+    return change
+
+
+def test_a_wall_clock_stamped_bag_replays_from_its_start(tmp_path, capsys):
+    """Joint states stamped on another machine's wall clock, 10 s behind the bag times: the
+    automatic origin took them for the twin's simulated time and put zero 10 s after 1970, and
+    the replay ran for ever inside one compiled call (deaf to SIGTERM); --samples grid asked for
+    2.47 TiB. It replays from the bag's start; an explicit --origin stamps is refused in one line."""
+    bag = rewrite(DATA / 'offline_mcap', tmp_path / 'bag', stamped_behind(10.0))
+    config = load_config(GOLDEN_CONFIG)
+    contents = read_bag(bag, TOPICS)
+    assert resolve_origin(contents, 'auto') == contents.start
+    result = replay_bag(bag, tmp_path / 'out', config, TOPICS, samples=SampleTimes.GRID, rate=200.0)
+    assert result.summary.simulated == pytest.approx((contents.end - contents.start) / 1e9, abs=0.01)
+    status = main(['bag', 'replay', str(bag), '--origin', 'stamps', '--out', str(tmp_path / 'o2'),
+                   '--config', str(GOLDEN_CONFIG)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and 'would simulate 1.7e+09 s' in err[0], err
+    assert not (tmp_path / 'o2').exists()
+
+
+def test_a_message_far_in_the_future_is_refused_before_any_work(tmp_path, capsys):
+    """A torque at 2^63 - 10 ns beside one at T0: a replay of 7.5e9 s began ('93 203 490 s left')."""
+    bag = rosbags_bag(tmp_path / 'bag', [torque(T0, 1.0), torque(2**63 - 10, 2.0)])
+    for argv in (['bag', 'replay', str(bag), '--out', str(tmp_path / 'o')],
+                 ['bag', 'replay', str(bag), '--origin', 'start', '--out', str(tmp_path / 'o')],
+                 ['bag', 'replay', str(bag), '--samples', 'grid', '--out', str(tmp_path / 'o')]):
+        status = main([*argv, '--config', str(GOLDEN_CONFIG)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert status == 2 and len(err) == 1 and 'would simulate 7.523e+09 s' in err[0], (argv, err)
+    assert not (tmp_path / 'o').exists()
+
+
+def test_long_advances_are_cut_into_calls_of_the_same_steps():
+    """A replay advances in calls of at most MAX_STEPS_PER_CALL steps (a signal is taken between
+    them); the steps are those of one call, bit for bit."""
+    from antibacklash_ros.bag.replay import MAX_STEPS_PER_CALL, advance_in_calls
+    from antibacklash_ros.model.simulator import Simulator
+
+    config = load_config(GOLDEN_CONFIG)
+    steps = 2 * MAX_STEPS_PER_CALL + 12345
+    def torque_of(a, b):
+        return 10.0 + 5.0 * np.sin(np.arange(a, b) * 1e-4)
+
+    one, cut = Simulator.from_config(config), Simulator.from_config(config)
+    one.advance_steps(steps, 0, torque_of(0, steps))
+    calls = []
+    advance_in_calls(cut, steps, lambda a, b: calls.append((a, b)) or torque_of(a, b))
+    assert [b - a for a, b in calls] == [MAX_STEPS_PER_CALL, MAX_STEPS_PER_CALL, 12345]
+    np.testing.assert_array_equal(one.y, cut.y)

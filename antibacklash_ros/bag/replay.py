@@ -116,9 +116,29 @@ def resolve_origin(contents: BagContents, origin: Origin | int) -> int:
         if offset is None:
             raise BagError(f'{contents.path}: --origin stamps needs recorded joint states')
         return offset
-    if origin is Origin.AUTO and offset is not None and offset > CLOCK_OFFSET_THRESHOLD:
+    if origin is Origin.AUTO and offset is not None and offset > CLOCK_OFFSET_THRESHOLD and \
+            contents.start - offset <= MAX_SPAN * NS_PER_S:
+        # stamps on another clock that started at most a day before the bag: the twin's simulated
+        # time; further back they are another machine's wall clock (a stamp 10 s behind the bag
+        # time put zero at 1970 + 10 s, and the replay simulated 1.7e9 s)
         return offset
     return contents.start
+
+
+MAX_SPAN = 86_400.0
+"""Longest simulated span of a replay [s]: from the origin to the last sample (a day)."""
+
+
+def check_span(path: object, origin: int, end: int) -> None:
+    """Refuse a replay from ``origin`` to the bag time ``end`` [ns] of more than :data:`MAX_SPAN`.
+
+    Raises:
+        BagError: Naming the bag, the span and the way out.
+    """
+    span = (end - origin) / NS_PER_S
+    if span > MAX_SPAN:
+        raise BagError(f'{path}: the replay would simulate {span:.4g} s from the origin {origin} ns to {end} ns '
+                       f'(more than {MAX_SPAN:g} s): check --origin (e.g. --origin start) and the bag\'s times')
 
 
 @dataclass(frozen=True)
@@ -342,7 +362,7 @@ class _State:
 
     def advance_to(self, step: int) -> None:
         if step > self.steps:
-            self.sim.advance_steps(step - self.steps)
+            advance_in_calls(self.sim, step - self.steps)
 
 
 def _run_schedule(
@@ -407,7 +427,33 @@ def _set_inputs(torque: float | None = None, rack_force: float | None = None,
 
 
 _CHUNK = 1024
-"""Output samples per compiled call of the fast path."""
+"""Output samples per compiled call of the fast path (fewer where they span more than
+:data:`MAX_STEPS_PER_CALL` steps)."""
+
+MAX_STEPS_PER_CALL = 1 << 18
+"""Most steps of one compiled call of a replay (2.6 s simulated at 10 us): a signal is taken
+between calls (SIGTERM waited for one call of 1.7e9 s), and a call's per-step inputs stay small
+(one call to the first sample asked for 2.47 TiB of them)."""
+
+
+def chunk_samples(step_period: int) -> int:
+    """Output samples per compiled call at ``step_period`` steps apart (at least 1)."""
+    return max(1, min(_CHUNK, MAX_STEPS_PER_CALL // max(1, step_period)))
+
+
+def advance_in_calls(sim: Simulator, steps: int, torque_at: Callable[[int, int], np.ndarray] | None = None) -> None:
+    """Advance ``sim`` by ``steps`` steps in calls of at most :data:`MAX_STEPS_PER_CALL` (the same
+    steps as one call: the simulator's chunks are exact), recording nothing.
+
+    Args:
+        torque_at: (a, b) -> the torque at each step of [a, b) counted from the start of this
+            advance [N m]; None keeps the torque in force.
+    """
+    done = 0
+    while done < steps:
+        n = min(MAX_STEPS_PER_CALL, steps - done)
+        sim.advance_steps(n, 0, None if torque_at is None else torque_at(done, done + n))
+        done += n
 
 
 def _fast_path(config: Config, events: Sequence[tuple[int, int, _Inputs]], sample_steps: np.ndarray,
@@ -452,12 +498,13 @@ def _run_fast(config: Config, events: Sequence[tuple[int, int, _Inputs]], sample
     total = int(sample_steps.size)
     first = int(sample_steps[0])
     if first > 0:
-        sim.advance_steps(first, 0, torque_at(np.arange(0, first)))
+        advance_in_calls(sim, first, lambda a, b: torque_at(np.arange(a, b)))
     sim.torque = float(torque_at(np.array([first]))[0])
     sink.add(int(sample_ns[0]), sim.snapshot(), state.steps)
     done = 1
+    per_call = chunk_samples(period)
     while done < total:
-        k = min(_CHUNK, total - done)
+        k = min(per_call, total - done)
         a, b = state.steps, int(sample_steps[done + k - 1])
         traj = sim.advance_steps(b - a, period, torque_at(np.arange(a, b)))
         steps = sample_steps[done:done + k]

@@ -19,6 +19,7 @@ from antibacklash_ros.bag.replay import (
     Origin,
     ReplaySummary,
     SampleTimes,
+    check_span,
     grid,
     replay,
     replay_timebase,
@@ -199,6 +200,7 @@ def replay_bag(
         return RunResult(path, Storage(storage), summary, contents)
     zero = resolve_origin(contents, origin)
     rate = config.node.publish_rate if rate is None else rate
+    check_span(contents.path, zero, max(contents.end, zero) + round(tail * 1e9))
     times = sample_times(contents, zero, samples, rate, round(tail * 1e9))
     commands = retime_commands(contents, timing)
     custom = {'antibacklash.samples': samples.value, 'antibacklash.joint_stamps': contents.joint_stamps,
@@ -235,6 +237,7 @@ def _replay_streamed(source: str | Path, out: str | Path, config: Config, topics
         check_mechanism(contents, mechanism.kind.value)
         zero = resolve_origin(contents, origin)
         rate = config.node.publish_rate if rate is None else rate
+        check_span(contents.path, zero, max(scan.bag_end, zero) + round(tail * 1e9))
         custom = {'antibacklash.samples': SampleTimes(samples).value, 'antibacklash.joint_stamps': 'header',
                   'antibacklash.command_timing': CommandTiming.RECORDED.value}
         tail_ns = round(tail * 1e9)

@@ -28,6 +28,8 @@ from antibacklash_ros.bag.replay import (
     ReplaySummary,
     _accepted,
     _State,
+    advance_in_calls,
+    chunk_samples,
     layout_of,
     period_ns,
     step_of,
@@ -315,13 +317,14 @@ def replay_grid_stream(
     first = int(head_steps[0])
     ev = events.window(0)
     if first > 0:
-        sim.advance_steps(first, 0, torque_over(ev, 0, first))
+        advance_in_calls(sim, first, lambda a, b: torque_over(ev, a, b))
     sim.torque = float(torque_at(ev, np.array([first]))[0])
     sink.add(origin, sim.snapshot(), state.steps)
     events.passed(first)
     done = 1
+    per_call = chunk_samples(step_period)
     while True:
-        k = need(done + _CHUNK) - done
+        k = need(done + per_call) - done
         if k <= 0:
             break
         times = sample_ns(done, done + k)

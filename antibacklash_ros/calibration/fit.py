@@ -35,6 +35,7 @@ from antibacklash_ros.bag.replay import (
     CommandTiming,
     Origin,
     SampleTimes,
+    check_span,
     replay,
     resolve_origin,
     retime_commands,
@@ -219,6 +220,7 @@ def load_recording(path: str | Path, topics: BagTopics, *, origin: Origin | int 
     contents = read_bag(path, topics, COMMAND_ROLES + OUTPUT_ROLES, require=(Role.JOINT_STATES,),
                         require_any=COMMAND_ROLES)
     zero = resolve_origin(contents, origin)
+    check_span(contents.path, zero, max(contents.end, zero))
     times = sample_times(contents, zero, SampleTimes.RECORDED, 1.0)
     if times.size < 3:
         raise BagError(f'{contents.path}: {times.size} recorded joint states after the origin: too few '

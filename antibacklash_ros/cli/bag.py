@@ -26,7 +26,7 @@ from antibacklash_ros.bag.compare import (
 )
 from antibacklash_ros.bag.errors import BagError
 from antibacklash_ros.bag.reader import check_mechanism, read_bag
-from antibacklash_ros.bag.replay import CommandTiming, Origin, SampleTimes, resolve_origin
+from antibacklash_ros.bag.replay import MAX_SPAN, CommandTiming, Origin, SampleTimes, resolve_origin
 from antibacklash_ros.bag.run import replay_bag
 from antibacklash_ros.bag.topics import (
     COMMAND_ROLES,
@@ -55,8 +55,6 @@ if TYPE_CHECKING:
 MAX_TAIL = 3600.0
 """Longest ``--tail`` [s]."""
 
-MAX_SPAN = 86_400.0
-"""Longest simulated span of a replay [s]: from the origin to the last sample (a day)."""
 
 RATE_RANGE = (1.0, 1e6)
 """Allowed ``--rate`` [Hz]."""
