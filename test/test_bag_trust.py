@@ -462,3 +462,31 @@ def test_long_advances_are_cut_into_calls_of_the_same_steps():
     advance_in_calls(cut, steps, lambda a, b: calls.append((a, b)) or torque_of(a, b))
     assert [b - a for a, b in calls] == [MAX_STEPS_PER_CALL, MAX_STEPS_PER_CALL, 12345]
     np.testing.assert_array_equal(one.y, cut.y)
+
+
+def every_second_nan(topic, msgtype, t, data):
+    if topic == '/joint_states':
+        msg = deserialize(data, msgtype)
+        if every_second_nan.count % 2:
+            msg.position = np.full(len(msg.position), np.nan)
+        every_second_nan.count += 1
+        data = serialize(msg, msgtype)
+    return topic, msgtype, t, data
+
+
+@pytest.mark.parametrize('streamed', [True, False])
+def test_a_recording_half_of_nan_is_half_covered(tmp_path, capsys, streamed):
+    """Every second recorded joint state of NaN: those samples were left out of the coverage as
+    well as of the comparison, which passed with coverage 1.0000. They count as recorded and not
+    compared: coverage about 0.5, FAIL (the streamed compare and the whole one alike)."""
+    every_second_nan.count = 0
+    bag = rewrite(DATA / 'offline_mcap', tmp_path / 'bag', every_second_nan)
+    argv = ['bag', 'compare', str(bag), '--config', str(GOLDEN_CONFIG), '--json']
+    if not streamed:
+        argv += ['--plot', str(tmp_path / 'c.png')]  # the whole-bag compare
+    assert main(argv) == 1
+    import json
+
+    report = json.loads(capsys.readouterr().out)
+    joints = [s for s in report['signals'] if s['name'].endswith('_joint')]
+    assert joints and all(0.45 < s['coverage'] < 0.55 and not s['passed'] for s in joints), joints

@@ -96,7 +96,7 @@ class SignalError:
         max_at: Time of the largest error [s since the origin].
         tolerance: What was allowed.
         passed: Both errors within the tolerance and the coverage reached.
-        recorded_samples: Finite recorded samples of the signal.
+        recorded_samples: Recorded samples of the signal, NaN ones too (:func:`recorded_count`).
         coverage: ``samples / recorded_samples`` (0 when nothing was recorded).
         note: Why a signal could not be compared (empty when it was).
     """
@@ -316,7 +316,7 @@ def _compare_ticks(recorded: BagContents, replayed: BagContents, tol: Tolerances
         finite = np.isfinite(column)
         ok = finite[i_rec]
         s, a = _errors(joint, unit, t[ok], column[i_rec][ok], rep_js.values[i_rep[ok], j], kind,
-                       int(finite.sum()), min_coverage)
+                       recorded_count(int(finite.sum()), column.size), min_coverage)
         signals.append(s)
         if a is not None:
             aligned.append(a)
@@ -325,6 +325,13 @@ def _compare_ticks(recorded: BagContents, replayed: BagContents, tol: Tolerances
     if a is not None:
         aligned.append(a)
     return signals, aligned
+
+
+def recorded_count(finite: int, total: int) -> int:
+    """The recorded samples a signal's coverage counts: every one (a NaN sample is one that could
+    not be compared: half a recording of NaN passed with coverage 1), or 0 when none is finite
+    (nothing recorded: the signal fails as absent)."""
+    return total if finite else 0
 
 
 def _recorded_column(recorded: BagContents, joint: str) -> tuple[int, np.ndarray]:
@@ -337,7 +344,7 @@ def _recorded_column(recorded: BagContents, joint: str) -> tuple[int, np.ndarray
 def _dte_ticks(recorded: BagContents, replayed: BagContents, tol: Tolerances,
                min_coverage: float) -> tuple[SignalError, Aligned | None]:
     rec, rep = recorded.dte, replayed.dte
-    n_rec = 0 if rec is None else int(np.isfinite(rec.values).sum())
+    n_rec = 0 if rec is None else recorded_count(int(np.isfinite(rec.values).sum()), rec.values.size)
     if not n_rec or rep is None or not len(rep):
         return _errors('dte', 'm', np.zeros(0), np.zeros(0), np.zeros(0), tol.dte, n_rec, min_coverage)
     rec_ref = _tick_after(recorded, rec.times)
@@ -369,11 +376,13 @@ def _compare_stamps(recorded: BagContents, replayed: BagContents, origin: int, t
         rec = column[inside]
         ok = finite[inside]
         rep = np.interp(t_rec[inside][ok], t_rep, rep_js.values[:, j]) if ok.any() else np.zeros(0)
-        s, a = _errors(joint, unit, t_rec[inside][ok], rec[ok], rep, kind, int(finite.sum()), min_coverage)
+        s, a = _errors(joint, unit, t_rec[inside][ok], rec[ok], rep, kind,
+                       recorded_count(int(finite.sum()), column.size), min_coverage)
         signals.append(s)
         if a is not None:
             aligned.append(a)
-    n_rec = 0 if recorded.dte is None else int(np.isfinite(recorded.dte.values).sum())
+    n_rec = 0 if recorded.dte is None else recorded_count(int(np.isfinite(recorded.dte.values).sum()),
+                                                          recorded.dte.values.size)
     if n_rec and replayed.dte is not None and len(replayed.dte):
         td_rep = _dte_times(replayed) - rep_zero / 1e9
         td_rec = _dte_times(recorded) - origin / 1e9

@@ -13,7 +13,7 @@ simulated step of its tick, and those steps grow with the bag (a node that is ne
   (what :func:`numpy.intersect1d` keeps), once neither bag can still bring that tick;
 * per signal the samples compared, the largest error (the first of equals, in tick order)
   and the sum of the squared errors (kept exactly, :class:`ExactSum`) are kept, and the
-  finite recorded samples counted; the same-timebase test of ``compare`` (ticks stamped
+  recorded samples counted (:func:`~antibacklash_ros.bag.compare.recorded_count`); the same-timebase test of ``compare`` (ticks stamped
   alike have one ``time_ref``) runs on the ``sim_time`` of both as they pass.
 
 Only the rows not yet joined are held: a few blocks. The report is that of ``compare``, bit
@@ -41,6 +41,7 @@ from antibacklash_ros.bag.compare import (
     _kind,
     compare,
     exact_sum,
+    recorded_count,
     rms_of,
 )
 from antibacklash_ros.bag.errors import BagError
@@ -380,11 +381,13 @@ def _stream_ticks(rec_scan: BagScan, rep_scan: BagScan, tol: Tolerances, joints:
     signals = []
     for joint, stat, j in zip(joints, stats, index, strict=True):
         kind, unit = _kind(joint, tol)
-        signals.append(stat.result(joint, unit, kind, int(rec.js_finite[j]) if j >= 0 else 0, min_coverage))
-    if not rec.dte_finite or not rep.dte_rows:
-        signals.append(_Stat().result('dte', 'm', tol.dte, rec.dte_finite, min_coverage))
+        count = recorded_count(int(rec.js_finite[j]), rec.js_rows) if j >= 0 else 0
+        signals.append(stat.result(joint, unit, kind, count, min_coverage))
+    dte_count = recorded_count(rec.dte_finite, rec.dte_rows)
+    if not dte_count or not rep.dte_rows:
+        signals.append(_Stat().result('dte', 'm', tol.dte, dte_count, min_coverage))
     else:
-        signals.append(dte.result('dte', 'm', tol.dte, rec.dte_finite, min_coverage))
+        signals.append(dte.result('dte', 'm', tol.dte, dte_count, min_coverage))
     return Comparison(str(rec_scan.path), replayed_name, tuple(signals), (), min_coverage, 'sim_time')
 
 
