@@ -13,7 +13,8 @@ simulated step of its tick, and those steps grow with the bag (a node that is ne
   (what :func:`numpy.intersect1d` keeps), once neither bag can still bring that tick;
 * per signal the samples compared, the largest error (the first of equals, in tick order)
   and the sum of the squared errors (kept exactly, :class:`ExactSum`) are kept, and the
-  recorded samples counted (:func:`~antibacklash_ros.bag.compare.recorded_count`); the same-timebase test of ``compare`` (ticks stamped
+  recorded samples counted (:func:`~antibacklash_ros.bag.compare.recorded_count`); the
+  same-timebase test of ``compare`` (ticks stamped
   alike have one ``time_ref``) runs on the ``sim_time`` of both as they pass.
 
 Only the rows not yet joined are held: a few blocks. The report is that of ``compare``, bit
