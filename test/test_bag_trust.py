@@ -490,3 +490,53 @@ def test_a_recording_half_of_nan_is_half_covered(tmp_path, capsys, streamed):
     report = json.loads(capsys.readouterr().out)
     joints = [s for s in report['signals'] if s['name'].endswith('_joint')]
     assert joints and all(0.45 < s['coverage'] < 0.55 and not s['passed'] for s in joints), joints
+
+
+def test_given_tolerances_win_over_the_sensor_ones(tmp_path, capsys):
+    """--sensor took the sensor's tolerances over --max-angle 1e-9 without a word: a replay 5e-8 rad
+    off passed at the sensor's 3.7e-7. The options given win, and the report says so."""
+    import json
+
+    def shifted(topic, msgtype, t, data):
+        if topic == '/joint_states':
+            msg = deserialize(data, msgtype)
+            msg.position = np.asarray(msg.position) + np.array([5e-8, 0.0, 0.0, 0.0])
+            data = serialize(msg, msgtype)
+        return topic, msgtype, t, data
+
+    bag = rewrite(DATA / 'offline_mcap', tmp_path / 'bag', shifted)
+    base = ['bag', 'compare', str(bag), '--config', str(GOLDEN_CONFIG), '--json', '--sensor',
+            '--set', 'sensor.enabled=true', '--set', 'sensor.angle_noise=1e-7']
+    assert main(base) == 0  # the sensor's tolerance takes the shift
+    capsys.readouterr()
+    assert main([*base, '--max-angle', '1e-9', '--rms-angle', '1e-9']) == 1
+    report = json.loads(capsys.readouterr().out)
+    pinion1 = next(s for s in report['signals'] if s['name'] == 'pinion1_joint')
+    assert pinion1['tolerance']['max'] == 1e-9 and not pinion1['passed']
+    assert 'given: --max-angle 1e-09, --rms-angle 1e-09' in report['tolerances']
+
+
+@pytest.mark.parametrize('value', ['-1', 'nan', 'inf', '0'])
+def test_a_tolerance_that_is_not_a_positive_number_is_refused(value, capsys):
+    """-1 and nan made every comparison fail (FAIL, exit 1), inf none."""
+    status = main(['bag', 'compare', str(DATA / 'offline_mcap'), '--config', str(GOLDEN_CONFIG),
+                   f'--max-angle={value}'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and 'a tolerance must be a positive number' in err[0], err
+
+
+def test_the_json_report_is_strict_json(tmp_path, capsys):
+    """NaN replayed positions make errors of inf: json wrote 'Infinity', which strict readers refuse."""
+    import json
+
+    every_second_nan.count = 0
+    bag = rewrite(DATA / 'offline_mcap', tmp_path / 'bag', every_second_nan)
+    assert main(['bag', 'compare', str(DATA / 'offline_mcap'), str(bag), '--config', str(GOLDEN_CONFIG),
+                 '--json']) == 1
+    text = capsys.readouterr().out
+
+    def refuse(name):
+        raise ValueError(name)
+
+    report = json.loads(text, parse_constant=refuse)
+    assert any(s['max_error'] is None for s in report['signals'])  # inf: no number in JSON

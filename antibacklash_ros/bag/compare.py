@@ -51,6 +51,18 @@ if TYPE_CHECKING:
     from antibacklash_ros.bag.reader import BagContents
 
 
+def plain_json(value: object) -> object:
+    """``value`` with each non-finite float as None: JSON has no NaN or Infinity (Python's json
+    writes them, and strict readers refuse the report)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: plain_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain_json(v) for v in value]
+    return value
+
+
 @dataclass(frozen=True)
 class Tolerance:
     """Allowed absolute error of one signal.
@@ -166,7 +178,7 @@ class Comparison:
 
     def to_json(self) -> str:
         """The summary as JSON text."""
-        return json.dumps(self.to_dict(), indent=2)
+        return json.dumps(plain_json(self.to_dict()), indent=2, allow_nan=False)
 
     def report(self) -> str:
         """A short text report, one line per signal and a verdict."""

@@ -22,6 +22,7 @@ from antibacklash_ros.bag.compare import (
     Tolerance,
     Tolerances,
     compare,
+    plain_json,
     plot,
 )
 from antibacklash_ros.bag.errors import BagError
@@ -174,10 +175,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     for kind, label, unit in (('angle', 'pinion angles', 'rad'), ('rack', 'rack position', 'm'),
                               ('dte', 'DTE', 'm')):
         tol = getattr(defaults, kind)
-        cp.add_argument(f'--max-{kind}', type=float, default=tol.max, metavar=unit.upper(),
-                        help=f'largest error of the {label} [{unit}] (default {tol.max:g})')
-        cp.add_argument(f'--rms-{kind}', type=float, default=tol.rms, metavar=unit.upper(),
-                        help=f'largest RMS error of the {label} [{unit}] (default {tol.rms:g})')
+        cp.add_argument(f'--max-{kind}', type=float, metavar=unit.upper(),
+                        help=f'largest error of the {label} [{unit}] (default {tol.max:g}, or the sensor\'s; '
+                        'given, it wins over --sensor)')
+        cp.add_argument(f'--rms-{kind}', type=float, metavar=unit.upper(),
+                        help=f'largest RMS error of the {label} [{unit}] (default {tol.rms:g}, or the sensor\'s)')
     cp.add_argument('--min-coverage', type=float, default=DEFAULT_MIN_COVERAGE, metavar='SHARE',
                     help='share of the recorded samples of every signal that must be compared for a pass '
                     f'(default {DEFAULT_MIN_COVERAGE:g})')
@@ -252,11 +254,28 @@ def run_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _given_tolerances(args: argparse.Namespace) -> dict[str, float]:
+    """The ``--max-*`` and ``--rms-*`` given, by option name; each a positive finite number.
+
+    Raises:
+        CliError: For a tolerance that is not one (-1 and nan made every comparison fail, inf none).
+    """
+    given = {}
+    for kind in ('angle', 'rack', 'dte'):
+        for bound in ('max', 'rms'):
+            value = getattr(args, f'{bound}_{kind}')
+            if value is None:
+                continue
+            if not (math.isfinite(value) and value > 0.0):
+                raise CliError(f'--{bound}-{kind} {value!r}: a tolerance must be a positive number')
+            given[f'{bound}_{kind}'] = value
+    return given
+
+
 def run_compare(args: argparse.Namespace) -> int:
     """``bag compare``: 0 pass, 1 fail."""
     config = config_from_args(args)
-    tolerances = Tolerances(**{kind: Tolerance(getattr(args, f'max_{kind}'), getattr(args, f'rms_{kind}'))
-                               for kind in ('angle', 'rack', 'dte')})
+    given = _given_tolerances(args)
     _check_replay_options(args)
     if not (math.isfinite(args.min_coverage) and 0.0 <= args.min_coverage <= 1.0):
         raise CliError(f'--min-coverage {args.min_coverage!r}: must be a share in [0, 1]')
@@ -264,12 +283,19 @@ def run_compare(args: argparse.Namespace) -> int:
 
     mechanism = build_mechanism(config)
     joints = tuple(mechanism.joint_names)
-    source = 'tolerances: ' + ('given' if tolerances != Tolerances() else 'defaults (twin against twin)')
     if args.sensor:  # issue 13: the hardware's resolution
         from antibacklash_ros.calibration.tolerances import describe, sensor_tolerances
 
-        tolerances = sensor_tolerances(config)
-        source = describe(config, tolerances)
+        base = sensor_tolerances(config)
+        source = describe(config, base)
+    else:
+        base = Tolerances()
+        source = 'tolerances: defaults (twin against twin)'
+    tolerances = Tolerances(**{kind: Tolerance(given.get(f'max_{kind}', getattr(base, kind).max),
+                                               given.get(f'rms_{kind}', getattr(base, kind).rms))
+                               for kind in ('angle', 'rack', 'dte')})
+    if given:  # the options given win over the defaults and over --sensor
+        source += '; given: ' + ', '.join(f'--{name.replace("_", "-")} {value:g}' for name, value in given.items())
     if not args.plot:  # the plot needs every sample: the whole bags
         return _compare_streamed(args, config, mechanism, tolerances, source)
     try:
@@ -302,7 +328,7 @@ def run_compare(args: argparse.Namespace) -> int:
 
 def _print_comparison(args: argparse.Namespace, result: Comparison, source: str) -> int:
     if args.json:
-        print(json.dumps({**result.to_dict(), 'tolerances': source}, indent=2))
+        print(json.dumps(plain_json({**result.to_dict(), 'tolerances': source}), indent=2, allow_nan=False))
     else:
         print(source)
         print(result.report())
