@@ -222,3 +222,33 @@ def test_ctrl_c_while_a_round_is_written_loses_and_repeats_nothing(tmp_path, mon
     with sqlite3.connect(next(result.path.glob('*.db3'))) as db:
         rows = db.execute('SELECT COUNT(*) FROM messages').fetchone()[0]
     assert rows == len(bag.dte) and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.mark.parametrize(('argv', 'words'), [
+    (['--namespace', '/1abc'], "token '1abc' starts with a digit"),
+    (['--topic', 'torque=bad-name'], "token 'bad-name'"),
+    (['--topic', 'torque=/a//b'], 'empty token'),
+    (['--topic', 'torque=/'], 'no name after /'),
+    (['--topic', 'torque=/x', '--topic', 'preload=/x'], 'topics torque and preload are both /x'),
+    (['--roles', 'torque,torque'], 'torque given twice'),
+])
+def test_record_refuses_bad_names_in_one_line(argv, words, tmp_path, capsys):
+    """Each ended in rclpy's or rosbags' traceback (exit 1)."""
+    assert main(['bag', 'record', str(tmp_path / 'out'), '--duration', '0.2', *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('antibacklash bag: error: ') and words in err[0], err
+    assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.parametrize('remap', ['dte=/joint_states', 'sim_time=/dte', 'mesh_states=/joint_states', 'dte=/torque',
+                                   'dte=/1abc'])
+def test_replay_refuses_a_topic_for_two_roles_or_an_invalid_one(remap, tmp_path, capsys):
+    """dte=/joint_states wrote two /joint_states connections of two types (exit 0), mesh_states on
+    it a traceback, dte=/torque outputs on a command topic, /1abc a name ROS refuses."""
+    from bag_support import DATA
+
+    assert main(['bag', 'replay', str(DATA / 'offline_mcap'), '--config', str(GOLDEN_CONFIG), '--out',
+                 str(tmp_path / 'out'), '--topic', remap]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ('both' in err[0] or 'not a valid ROS 2 topic name' in err[0]), err
+    assert not (tmp_path / 'out').exists()

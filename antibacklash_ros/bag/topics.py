@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -107,9 +108,41 @@ def resolve(name: str, namespace: str = '') -> str:
     if not name or name.startswith('~'):
         raise BagError(f'topic name {name!r}: expected a relative or absolute name')
     if name.startswith('/'):
-        return name
-    ns = namespace.strip().strip('/')
-    return f'/{ns}/{name}' if ns else f'/{name}'
+        full = name
+    else:
+        ns = namespace.strip().strip('/')
+        full = f'/{ns}/{name}' if ns else f'/{name}'
+    problem = topic_name_problem(full)
+    if problem:
+        raise BagError(f'topic name {full!r}' + (f' (namespace {namespace!r})' if namespace else '')
+                       + f': not a valid ROS 2 topic name ({problem})')
+    return full
+
+
+_TOKEN = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+
+def topic_name_problem(name: str) -> str:
+    """Why ``name`` is not a fully qualified ROS 2 topic name (as rmw_validate_full_topic_name
+    judges it), or ``''``: absolute, tokens of letters, digits and underscores not starting with
+    a digit, one ``/`` between them, none at the end (``bag record`` ended in rclpy's traceback,
+    ``bag replay`` wrote such names into bags).
+
+    >>> topic_name_problem('/twin/dte'), topic_name_problem('/1abc/torque'), topic_name_problem('/a//b')
+    ('', "token '1abc' starts with a digit", 'empty token (// or a trailing /)')
+    """
+    if not name.startswith('/'):
+        return 'not absolute'
+    if name == '/':
+        return 'no name after /'
+    for token in name[1:].split('/'):
+        if not token:
+            return 'empty token (// or a trailing /)'
+        if token[0].isdigit():
+            return f'token {token!r} starts with a digit'
+        if not _TOKEN.fullmatch(token):
+            return f'token {token!r}: letters, digits and underscores only'
+    return ''
 
 
 @dataclass(frozen=True)
@@ -155,6 +188,13 @@ class BagTopics:
             if key not in names:
                 raise BagError(f'topic override {key}={name}: unknown topic (known: {", ".join(names)})')
             names[key] = resolve(name, namespace)
+        by_name: dict[str, str] = {}
+        for role, name in names.items():
+            if name in by_name:
+                # one topic for two roles: a replay wrote two connections of one name (of two types),
+                # a recorder failed on the second
+                raise BagError(f'topics {by_name[name]} and {role} are both {name}: give each role its own topic')
+            by_name[name] = role
         return cls(**names)
 
     def name(self, role: Role) -> str:

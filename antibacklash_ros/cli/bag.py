@@ -380,11 +380,14 @@ def run_record(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     try:
         topics = topics_from_args(args, config)
-        roles = tuple(Role) if not args.roles else tuple(Role(r.strip()) for r in args.roles.split(','))
+        roles = tuple(Role) if args.roles is None else tuple(Role(r.strip()) for r in args.roles.split(','))
     except ValueError as err:
         raise CliError(f'--roles {args.roles!r}: {err}') from None
     except BagError as err:
         raise CliError(str(err)) from None
+    if len(set(roles)) < len(roles):
+        twice = sorted({r.value for r in roles if roles.count(r) > 1})
+        raise CliError(f'--roles {args.roles!r}: {", ".join(twice)} given twice')
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise CliError(f'--duration {args.duration!r}: must be a positive number of seconds')
     if not args.out.strip():
