@@ -196,3 +196,21 @@ def test_exponents_without_a_dot_are_numbers(tmp_path):
     assert (scenario.duration, scenario.rate) == (0.5, 200.0)
     (profile,) = scenario.profiles.values()
     np.testing.assert_array_equal(profile.evaluate(np.array([0.05, 0.2]), 2e-6), [2e-6, 3e-6])
+
+
+def test_a_sine_above_half_the_rate_is_refused(config):
+    """A 100 Hz sine sampled at 50 Hz became commands of about 1e-14 N m (aliased to nothing)."""
+    scenario = scenario_from_mapping({'duration': 0.2, 'rate': 50, 'torque': [
+        {'type': 'sine', 'start': 0.0, 'end': 0.2, 'amplitude': 10.0, 'frequency': 100.0}]})
+    with pytest.raises(ScenarioError, match=r'torque.segments\[0\]: a sine of 100 Hz sampled at 50 Hz.*25 Hz'):
+        scenario.commands(config, BagTopics.from_config(config))
+    ok = scenario_from_mapping({'duration': 0.2, 'rate': 250, 'torque': [
+        {'type': 'sine', 'start': 0.0, 'end': 0.2, 'amplitude': 10.0, 'frequency': 100.0}]})
+    assert max(abs(c.value) for c in ok.commands(config, BagTopics.from_config(config))) > 5.0
+
+
+def test_a_segment_after_the_end_is_refused():
+    """A step at 5 s in a scenario of 0.1 s was dropped without a word."""
+    with pytest.raises(ScenarioError, match=r'torque.segments\[1\]: starts at 5 s, at or after the end'):
+        scenario_from_mapping({'duration': 0.1, 'torque': [{'type': 'step', 'time': 0.05, 'value': 1.0},
+                                                           {'type': 'step', 'time': 5.0, 'value': 2.0}]})

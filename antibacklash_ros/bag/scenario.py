@@ -140,6 +140,13 @@ class Scenario:
             ScenarioError: When a sampled value is out of the configured bounds.
         """
         rate = self.output_rate(config)
+        for kind, profile in self.profiles.items():
+            for i, seg in enumerate(profile.segments):
+                if seg.kind is SegmentType.SINE and seg.frequency > 0.5 * rate:
+                    # sampled at the rate it aliases: 100 Hz at 50 Hz became commands of 1e-14
+                    raise ScenarioError(f'{kind.value}.segments[{i}]: a sine of {seg.frequency:g} Hz sampled at '
+                                        f'{rate:g} Hz (rate) is aliased: keep it at or below half the rate, '
+                                        f'{0.5 * rate:g} Hz')
         n = math.floor(self.duration * rate + 1e-9) + 1
         period = round(1e9 / rate)
         ticks = np.arange(n, dtype=np.int64) * period
@@ -278,6 +285,11 @@ def scenario_from_mapping(data: Mapping[str, Any]) -> Scenario:
     profiles = {kind: _profile(kind.value, data[kind.value]) for kind in CommandKind if kind.value in data}
     if not profiles:
         raise ScenarioError('no profile: give at least one of torque, preload, rack_force')
+    for kind, profile in profiles.items():
+        for i, seg in enumerate(profile.segments):
+            if seg.start >= duration:  # it was dropped without a word
+                raise ScenarioError(f'{kind.value}.segments[{i}]: starts at {seg.start:g} s, at or after the '
+                                    f'end of the scenario (duration {duration:g} s)')
     return Scenario(duration, rate, start, profiles)
 
 
