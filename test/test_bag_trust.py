@@ -540,3 +540,24 @@ def test_the_json_report_is_strict_json(tmp_path, capsys):
 
     report = json.loads(text, parse_constant=refuse)
     assert any(s['max_error'] is None for s in report['signals'])  # inf: no number in JSON
+
+
+@pytest.mark.parametrize('extra', [['--rate', '5'], ['--tail', '0.1'], ['--samples', 'grid'],
+                                   ['--command-timing', 'ticks']])
+def test_replay_options_with_a_replayed_bag_are_refused(extra, capsys):
+    """With REPLAYED nothing is replayed: these were taken, ignored, and the compare passed."""
+    bag = str(DATA / 'offline_mcap')
+    assert main(['bag', 'compare', bag, bag, '--config', str(GOLDEN_CONFIG), *extra]) == 2
+    err = capsys.readouterr().err
+    assert 'options of the replay made on the fly' in err and extra[0] in err, err
+
+
+def test_a_rate_the_recorded_samples_would_ignore_is_refused(tmp_path, capsys):
+    """--samples auto on a bag with joint states takes their stamps: --rate 1000 gave 81 samples."""
+    bag = str(DATA / 'offline_mcap')
+    assert main(['bag', 'replay', bag, '--config', str(GOLDEN_CONFIG), '--out', str(tmp_path / 'o'),
+                 '--rate', '1000']) == 2
+    assert '--rate 1000 sets a grid, but the samples are the recorded joint states' in capsys.readouterr().err
+    assert main(['bag', 'replay', bag, '--config', str(GOLDEN_CONFIG), '--out', str(tmp_path / 'g'),
+                 '--rate', '1000', '--samples', 'grid']) == 0
+    assert '401 samples' in capsys.readouterr().out  # 0.4 s at 1 kHz

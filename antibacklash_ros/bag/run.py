@@ -190,14 +190,20 @@ def replay_bag(
     timing = resolve_timing(contents, timing)
     samples = SampleTimes(samples)
     if timing is CommandTiming.APPLIED:
-        if samples is SampleTimes.GRID or tail:
+        if samples is SampleTimes.GRID or tail or rate is not None:
             raise BagError(f'{contents.path}: --command-timing applied takes the outputs at the node\'s '
-                           'ticks; --samples grid and --tail need --command-timing recorded or ticks')
+                           'ticks; --samples grid, --rate and --tail need --command-timing recorded or ticks')
         timebase = timebase_of(contents, config)
         custom = {'antibacklash.samples': 'ticks', 'antibacklash.unmatched_applied': str(timebase.unmatched)}
         path, summary = _write(out, storage, topics, config, (), custom,
                                lambda sink: replay_timebase(timebase, config, sink=sink, progress=progress))
         return RunResult(path, Storage(storage), summary, contents)
+    js = contents.joint_states
+    if rate is not None and not tail and (samples is SampleTimes.RECORDED or (
+            samples is SampleTimes.AUTO and js is not None and len(js))):
+        # it was ignored without a word: the recorded stamps are the sample times
+        raise BagError(f'{contents.path}: --rate {rate:g} sets a grid, but the samples are the recorded joint '
+                       f'states (--samples {samples.value}): give --samples grid (or --tail, on a grid after them)')
     zero = resolve_origin(contents, origin)
     rate = config.node.publish_rate if rate is None else rate
     check_span(contents.path, zero, max(contents.end, zero) + round(tail * 1e9))

@@ -277,6 +277,13 @@ def run_compare(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     given = _given_tolerances(args)
     _check_replay_options(args)
+    if args.replayed:
+        unused = [option for option, value, default in (
+            ('--samples', args.samples, 'auto'), ('--command-timing', args.command_timing, 'auto'),
+            ('--rate', args.rate, None), ('--tail', args.tail, 0.0)) if value != default]
+        if unused:  # they were taken and ignored: the replay is the REPLAYED bag
+            raise CliError(f'{", ".join(unused)}: options of the replay made on the fly; with REPLAYED '
+                           f'({args.replayed}) nothing is replayed')
     if not (math.isfinite(args.min_coverage) and 0.0 <= args.min_coverage <= 1.0):
         raise CliError(f'--min-coverage {args.min_coverage!r}: must be a share in [0, 1]')
     from antibacklash_ros.model.mechanisms.registry import build_mechanism
