@@ -118,3 +118,28 @@ def test_a_large_map_says_what_it_prepares_before_its_progress(tmp_path: Path, c
     monkeypatch.setattr(map_cli, 'LARGE_MAP', 2)
     assert main([*argv, '--fresh']) == 0
     assert 'map: 2 points: preparing their runs' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(('vary', 'extra'), [
+    ('mechanism.split_pinion.preload_torque=10,20', []),   # another mechanism.kind's field
+    ('sensor.delay=0,0.001', []),                          # the points apply no sensor model
+    ('errors.layout_angle=0.5,1', []),                     # an error that is off (no runout, no spacing)
+    ('stiffness.pinion_pinion.ratio=1.2,1.6', ['--set', 'stiffness.pinion_pinion.model=constant']),
+])
+def test_a_field_the_points_never_read_is_refused(vary: str, extra: list[str], tmp_path: Path, capsys) -> None:
+    """Each gave a table of identical rows: the mechanism the points build is the same at both ends."""
+    status = main(['map', '--vary', vary, '--compute', 'dte', '--scheduler', 'serial', *extra,
+                   '--out', str(tmp_path / 'm.csv')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and 'no map point reads it here' in err[0], err
+    assert not (tmp_path / 'm.csv').exists()
+
+
+def test_a_field_of_the_points_mechanism_is_taken(tmp_path: Path) -> None:
+    """The same field under the wave model it shapes is a map axis (not refused by the check)."""
+    from antibacklash_ros.cli.map import check_mechanism_effect
+    from antibacklash_ros.config import load_config
+    from antibacklash_ros.mapping.axes import parse_vary
+
+    axis = parse_vary('stiffness.pinion_pinion.ratio=1.2,1.6', 'grid')
+    check_mechanism_effect(axis, load_config(), {axis.ref.name: axis.ref})

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     import argparse
 
     from antibacklash_ros.config import Config
-    from antibacklash_ros.mapping.axes import FieldRef
+    from antibacklash_ros.mapping.axes import Axis, FieldRef
     from antibacklash_ros.mapping.evaluate import Quantity
 
 IGNORED_ALWAYS = ('node.', 'topics.', 'input.max_torque', 'input.max_preload', 'input.max_rack_force')
@@ -121,6 +121,59 @@ def check_effect(ref: FieldRef, quantities: tuple[Quantity, ...], option: str) -
                           'errors.centre_distance acts (as a preload error)')
 
 
+MECHANISM_SECTIONS = ('mechanism.', 'pinion.', 'rack.', 'stiffness.', 'damping.', 'backlash.', 'errors.',
+                      'travel.', 'sensor.')
+"""Sections whose fields act on the points only through the mechanism built from them."""
+ACTS_OUTSIDE_THE_MECHANISM = ('errors.centre_distance', 'mechanism.kind')
+"""Fields of those sections that act otherwise (the centre-distance errors as a preload error)."""
+
+
+def check_mechanism_effect(axis: Axis, config: Config, refs: dict[str, FieldRef]) -> None:
+    """Refuse an axis whose lowest and highest values build the same mechanism: a field of
+    another ``mechanism.kind``, another stiffness model, an error that is off, or the sensor's,
+    which the points never read (a map of identical rows).
+
+    Raises:
+        ConfigError: Naming the field and the two values.
+    """
+    from antibacklash_ros.mapping import axes as ax
+    from antibacklash_ros.model.mechanisms.registry import build_mechanism
+
+    name = axis.ref.field
+    if not name.startswith(MECHANISM_SECTIONS) or name in ACTS_OUTSIDE_THE_MECHANISM or axis.low == axis.high:
+        return
+    try:
+        low, high = (build_mechanism(ax.point_config(config, {axis.ref.name: value}, refs))
+                     for value in (axis.low, axis.high))
+    except (ConfigError, ValueError):
+        return  # the points say what is wrong with them
+    if _same(low, high):
+        raise ConfigError(f'--vary {axis.ref.name}: no map point reads it here (the mechanism at {axis.low:g} is '
+                          f'the one at {axis.high:g}: a field of another mechanism.kind or stiffness model, an '
+                          'error that is off, or the sensor model, which the points do not apply)')
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal as built: dataclasses field by field, arrays element by element (NaN equal to NaN)."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        return type(a) is type(b) and all(_same(getattr(a, f.name), getattr(b, f.name))
+                                          for f in dataclasses.fields(a))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        if a.shape != b.shape:
+            return False
+        if a.dtype.kind in 'fc' and b.dtype.kind in 'fc':
+            return bool(np.array_equal(a, b, equal_nan=True))
+        return bool(np.array_equal(a, b))
+    if isinstance(a, tuple | list) and isinstance(b, tuple | list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
 def _settings(args: argparse.Namespace, quantities: tuple[Quantity, ...]):  # noqa: ANN202
     from antibacklash_ros.mapping.evaluate import MapSettings
     from antibacklash_ros.model.preload_search import SeparationCriterion
@@ -157,6 +210,7 @@ def build_points(args: argparse.Namespace, config: Config, quantities: tuple[Qua
     ax.check_distinct([a.ref for a in axes] + [r for s in specs for r in s.refs])
     for a in axes:
         check_effect(a.ref, quantities, '--vary')
+        check_mechanism_effect(a, config, refs)
     for spec in specs:
         for r in spec.refs:
             check_effect(r, quantities, '--error')
