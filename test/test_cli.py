@@ -331,3 +331,14 @@ def test_a_run_with_nothing_to_sample_is_refused(argv: list[str], words: str,
     """1e-9 s printed gaps of inf; an interval beyond the duration one sample and a separation."""
     assert main(['simulate', *argv]) == 2
     assert words in capsys.readouterr().err
+
+
+def test_min_preload_notes_that_the_closed_form_assumes_the_papers_load(capsys: pytest.CaptureFixture[str]) -> None:
+    """Under load.mode external the static closed form (1.116 um at 24 N m) was printed beside the
+    bisection's 1.330 um without a word; it holds the rack force at -T/R."""
+    assert main(['min-preload', '--methods', 'static']) == 0
+    assert 'note:' not in capsys.readouterr().out
+    assert main(['min-preload', '--methods', 'static', '--set', 'load.mode=external']) == 0
+    notes = [x for x in capsys.readouterr().out.splitlines() if x.startswith('note:')]
+    assert notes == ["note: static assumes load.mode constant_speed (rack force -T/R, no acceleration); under "
+                     "load.mode external only nonlinear is the mechanism's"]

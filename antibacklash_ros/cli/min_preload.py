@@ -122,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
     for name in names[2:]:
         _note_beyond_bound(name, curve.torque, columns[name], config.input.max_preload, 1e-6, 'um',
                            'input.max_preload')
+    _note_load_mode(config, names)
     if args.out:
         with atomic_output(args.out) as tmp:
             np.savetxt(tmp, np.column_stack(list(columns.values())), delimiter=',',
@@ -133,6 +134,19 @@ def run(args: argparse.Namespace) -> int:
         preload_curve(curve, args.plot)
         print(f'wrote {args.plot}')
     return 0
+
+
+def _note_load_mode(config, names: list[str]) -> None:  # noqa: ANN001
+    """Say that the closed forms hold the rack force at -T/R (``load.mode constant_speed``): under
+    an external load the rack accelerates and the static value is not the mechanism's (1.116 um
+    beside the bisection's 1.330 um at 24 N m, printed side by side without a word)."""
+    from antibacklash_ros.config.choices import LoadMode
+
+    closed = [n for n in names if n in ('static', 'paper', 'harmonic')]
+    if closed and config.load.mode == LoadMode.EXTERNAL.value:
+        verb = 'assumes' if len(closed) == 1 else 'assume'
+        print(f'note: {", ".join(closed)} {verb} load.mode constant_speed (rack force -T/R, no acceleration); '
+              'under load.mode external only nonlinear is the mechanism\'s')
 
 
 def _note_beyond_bound(method: str, torques: np.ndarray, values: np.ndarray, bound: float, unit_scale: float,
@@ -196,6 +210,7 @@ def _run_other_kind(args: argparse.Namespace, config, torques: np.ndarray, speed
     for row in rows:
         print('  '.join(f'{v * (1.0 if i < 2 else scale):16.4f}' for i, v in enumerate(row)))
     print(f'(nonlinear criterion: {args.criterion})')
+    _note_load_mode(config, names)
     table = np.array(rows)
     for k, name in enumerate(names[2:], start=2):
         # the N m preloads are commands bounded by input.max_torque (schema.command_bounds)
