@@ -342,3 +342,26 @@ def test_min_preload_notes_that_the_closed_form_assumes_the_papers_load(capsys: 
     notes = [x for x in capsys.readouterr().out.splitlines() if x.startswith('note:')]
     assert notes == ["note: static assumes load.mode constant_speed (rack force -T/R, no acceleration); under "
                      "load.mode external only nonlinear is the mechanism's"]
+
+
+def test_an_os_error_names_its_path_and_a_closed_pipe_is_quiet(monkeypatch: pytest.MonkeyPatch,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """An OSError printed its errno text alone ('[Errno 2] No such file or directory'); a reader
+    that went away (| head) printed 'error: [Errno 32] Broken pipe'."""
+    from antibacklash_ros.cli import simulate
+
+    def missing(args):  # noqa: ANN001, ANN202
+        raise FileNotFoundError(2, 'No such file or directory', '/nowhere/table.csv')
+
+    monkeypatch.setattr(simulate, 'run', missing)
+    assert main(['simulate']) == 2
+    assert capsys.readouterr().err.strip() == \
+        'antibacklash simulate: error: /nowhere/table.csv: No such file or directory'
+
+    def closed(args):  # noqa: ANN001, ANN202
+        raise BrokenPipeError(32, 'Broken pipe')
+
+    monkeypatch.setattr(simulate, 'run', closed)
+    monkeypatch.setattr('os.dup2', lambda *a: None)  # keep this process's stdout
+    assert main(['simulate']) == 141
+    assert capsys.readouterr().err == ''

@@ -8,6 +8,7 @@ ends with a one-line error and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import re
@@ -101,7 +102,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         _distinct_outputs(args)
         with terminate_as_interrupt(), one_line_warnings(args.command):
             return int(args.func(args) or 0)
-    except (ConfigError, CliError, ValueError, OSError) as err:
+    except BrokenPipeError:
+        # the reader went away (| head): no error line, and none from Python at exit either
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except OSError as err:
+        # errno text alone named no path ('[Errno 2] No such file or directory' for --plot /proc/x.png)
+        where = f'{err.filename}: ' if err.filename else ''
+        print(f'antibacklash {args.command}: error: {where}{err.strerror or err}', file=sys.stderr)
+        return 2
+    except (ConfigError, CliError, ValueError) as err:
         print(f'antibacklash {args.command}: error: {err}', file=sys.stderr)
         return 2
     except SpeedLimitError as err:

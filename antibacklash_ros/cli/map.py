@@ -50,7 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_config_options(parser)
     parser.add_argument('--vary', action='append', default=[], metavar='FIELD=START:STOP:N',
-                        help='a varied field: START:STOP:N (N values, both ends) or a,b,c; with --sample lhs '
+                        help='a varied field: START:STOP:N (N values, both ends: a count, where min-preload '
+                        '--torque takes a step) or a,b,c; with --sample lhs '
                         'LOW:HIGH; list elements as stiffness.phases[2] (repeatable; the first two are plotted)')
     parser.add_argument('--sample', default='grid', metavar='grid|lhs:N',
                         help='every combination of the --vary values (default) or N Latin-hypercube points')

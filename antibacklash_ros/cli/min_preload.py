@@ -53,7 +53,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_config_options(parser)
     parser.add_argument('--torque', default=None, metavar='NM',
-                        help='torque(s) T [N m]: 24, 0,12,24 or 0:48:6 (default input.torque)')
+                        help='torque(s) T [N m]: 24, 0,12,24 or START:STOP:STEP such as 0:48:6 (a step: '
+                        'map --vary takes START:STOP:N, a count) (default input.torque)')
     parser.add_argument('--speed', default=None, metavar='RAD_S',
                         help='speed(s) of pinion 1 [rad/s], same forms (default initial.speed)')
     parser.add_argument('--methods', default='static,paper,harmonic,nonlinear',
