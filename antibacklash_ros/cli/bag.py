@@ -27,7 +27,7 @@ from antibacklash_ros.bag.compare import (
 )
 from antibacklash_ros.bag.errors import BagError
 from antibacklash_ros.bag.reader import check_mechanism, read_bag
-from antibacklash_ros.bag.replay import MAX_SPAN, CommandTiming, Origin, SampleTimes, resolve_origin
+from antibacklash_ros.bag.replay import CommandTiming, Origin, SampleTimes, check_span, resolve_origin
 from antibacklash_ros.bag.run import replay_bag
 from antibacklash_ros.bag.topics import (
     COMMAND_ROLES,
@@ -82,14 +82,6 @@ def _check_replay_options(args: argparse.Namespace) -> None:
     if args.rate is not None and not (math.isfinite(args.rate) and RATE_RANGE[0] <= args.rate <= RATE_RANGE[1]):
         raise CliError(f'--rate {args.rate!r}: must be in [{RATE_RANGE[0]:g}, {RATE_RANGE[1]:g}] Hz')
     _origin(args.origin)
-
-
-def _check_span(source: str, origin: int, contents_end: int, tail: float) -> None:
-    span = (contents_end - origin) / 1e9 + tail
-    if span > MAX_SPAN:
-        raise CliError(f'{source}: the replay would simulate {span:.4g} s from the origin {origin} ns to the '
-                       f'bag\'s end {contents_end} ns (more than {MAX_SPAN:g} s): check --origin '
-                       '(e.g. --origin start)')
 
 
 COMPARE_PREFIX = 'antibacklash-compare-'
@@ -218,7 +210,7 @@ def _replay(args: argparse.Namespace, config: Config, topics: BagTopics, source:
             check_mechanism(contents, mechanism.kind.value)
             if origin > contents.end:
                 raise CliError(f'--origin {origin}: after the last message of {source} ({contents.end} ns)')
-            _check_span(source, origin, contents.end, args.tail)
+            check_span(source, origin, contents.end + round(args.tail * 1e9))
         return replay_bag(source, out, config, topics, storage=storage, origin=origin,
                           samples=SampleTimes(args.samples), timing=CommandTiming(args.command_timing),
                           rate=args.rate, tail=args.tail, progress=progress)
