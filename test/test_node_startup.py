@@ -316,6 +316,19 @@ def test_a_namesake_found_while_starting_is_refused_even_after_the_first_ticks(t
         rclpy.try_shutdown(context=other)
 
 
+def _start_with(monkeypatch, module) -> int:
+    """``startup.main`` with ``module`` standing for the node's module (no parent watch, no quiet
+    exit yet); SIGINT's handler put back after it. Returns its status."""
+    monkeypatch.setitem(sys.modules, 'antibacklash_ros.node.twin_node', module)
+    monkeypatch.setattr(startup, 'end_with_parent', lambda: None)
+    monkeypatch.setattr(startup, '_quiet_exit', [])
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        return startup.main([])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def test_a_ctrl_c_that_python_wraps_while_the_node_loads_is_still_quiet(monkeypatch):
     """Python wraps an exception raised inside a class attribute's __set_name__ in a RuntimeError
     ("Error calling __set_name__"): a Ctrl-C that landed there while the node's modules loaded (a
@@ -333,14 +346,7 @@ def test_a_ctrl_c_that_python_wraps_while_the_node_loads_is_still_quiet(monkeypa
             type('Late', (), {'field': Hook()})  # as a dataclass of the schema is made
             raise AttributeError(name)
 
-    monkeypatch.setitem(sys.modules, 'antibacklash_ros.node.twin_node', Loading('twin_node'))
-    monkeypatch.setattr(startup, 'end_with_parent', lambda: None)
-    monkeypatch.setattr(startup, '_quiet_exit', [])
-    previous = signal.getsignal(signal.SIGINT)
-    try:
-        assert startup.main([]) == 0
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    assert _start_with(monkeypatch, Loading('twin_node')) == 0
 
 
 @pytest.mark.filterwarnings('ignore::pytest.PytestUnraisableExceptionWarning')  # the lost SystemExit
@@ -371,12 +377,5 @@ def test_a_ctrl_c_lost_in_a_callback_while_the_node_loads_still_ends_the_start(m
             assert ref() is None
             return lambda argv: started.append(argv) or 5
 
-    monkeypatch.setitem(sys.modules, 'antibacklash_ros.node.twin_node', Loading('twin_node'))
-    monkeypatch.setattr(startup, 'end_with_parent', lambda: None)
-    monkeypatch.setattr(startup, '_quiet_exit', [])
-    previous = signal.getsignal(signal.SIGINT)
-    try:
-        assert startup.main([]) == 0
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    assert _start_with(monkeypatch, Loading('twin_node')) == 0
     assert started == []
